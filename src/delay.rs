@@ -1,0 +1,91 @@
+//! Fractional delay line with third-order Lagrange interpolation.
+//!
+//! A Lagrange FIR is used rather than an allpass interpolator because its output stays smooth when
+//! the delay changes every sample (a finger gliding along the string, a moving bow), with no
+//! transients from recursive state. Storage is f32 (the state budget), arithmetic f64.
+//!
+//! ```
+//! use rosin::delay::DelayLine;
+//! let mut d = DelayLine::new(16.0);
+//! for n in 0..10 { d.push(n as f64); }
+//! // The sample pushed 3.5 steps ago, between 6 and 7 (the last push was 9).
+//! assert!((d.read(3.5) - 6.5).abs() < 1e-6);
+//! ```
+
+/// Smallest delay (samples) [`DelayLine::read`] accepts: the interpolator's newest tap is then one
+/// sample old, so the read never needs the sample being computed.
+pub const MIN_DELAY_SAMPLES: f64 = 2.0;
+
+/// A ring buffer of past samples.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DelayLine {
+    buf: Vec<f32>,
+    mask: usize,
+    write: usize,
+}
+
+impl DelayLine {
+    /// A line that can delay by up to `max_delay_samples`. Allocates.
+    pub fn new(max_delay_samples: f64) -> Self {
+        let len = (max_delay_samples.max(MIN_DELAY_SAMPLES).ceil() as usize + 4).next_power_of_two();
+        Self { buf: vec![0.0; len], mask: len - 1, write: 0 }
+    }
+
+    /// Largest delay (samples) that can be read.
+    pub fn max_delay(&self) -> f64 {
+        (self.buf.len() - 3) as f64
+    }
+
+    /// Memory held (bytes).
+    pub fn bytes(&self) -> usize {
+        self.buf.len() * std::mem::size_of::<f32>()
+    }
+
+    /// Appends one sample (tiny values flushed to zero).
+    #[inline]
+    pub fn push(&mut self, x: f64) {
+        self.buf[self.write] = crate::flush(x) as f32;
+        self.write = (self.write + 1) & self.mask;
+    }
+
+    /// The signal `delay` samples in the past (1 = the last push), clamped to
+    /// `[MIN_DELAY_SAMPLES, max_delay]`.
+    #[inline]
+    pub fn read(&self, delay: f64) -> f64 {
+        let delay = delay.clamp(MIN_DELAY_SAMPLES, self.max_delay());
+        let i = delay as usize;
+        let a = delay - i as f64;
+        let m = self.mask;
+        let base = self.write.wrapping_sub(i);
+        let x_m1 = self.buf[base.wrapping_add(1) & m] as f64; // delay i − 1
+        let x_0 = self.buf[base & m] as f64; // delay i
+        let x_1 = self.buf[base.wrapping_sub(1) & m] as f64; // delay i + 1
+        let x_2 = self.buf[base.wrapping_sub(2) & m] as f64; // delay i + 2
+        let am1 = a - 1.0;
+        let am2 = a - 2.0;
+        let ap1 = a + 1.0;
+        let h_m1 = -a * am1 * am2 / 6.0;
+        let h_0 = ap1 * am1 * am2 * 0.5;
+        let h_1 = -ap1 * a * am2 * 0.5;
+        let h_2 = ap1 * a * am1 / 6.0;
+        h_m1 * x_m1 + h_0 * x_0 + h_1 * x_1 + h_2 * x_2
+    }
+
+    /// Adds `x` to the sample pushed `age` steps ago (1 = the last push); used to excite the
+    /// string.
+    pub fn add_at(&mut self, age: usize, x: f64) {
+        let i = self.write.wrapping_sub(age) & self.mask;
+        self.buf[i] += x as f32;
+    }
+
+    /// Zeroes the contents.
+    pub fn clear(&mut self) {
+        self.buf.fill(0.0);
+        self.write = 0;
+    }
+
+    /// Whether every stored sample is finite.
+    pub fn is_finite(&self) -> bool {
+        self.buf.iter().all(|x| x.is_finite())
+    }
+}

@@ -1,0 +1,285 @@
+//! The bowed string at the internal rate: waveguide + bow junction + friction model, one sample
+//! per [`BowedString::tick`] (`physics.md` §3.8).
+//!
+//! Per sample: the incoming waves give the history velocity `v_h`; the friction law gives the
+//! bow force on the string `f` (thermal: Coulomb at `μ(θ)` from the previous step; curve: the
+//! hysteretic solve of [`crate::FrictionCurve::solve`]); the outgoing waves are
+//! `v_out = v_in(other side) + f/(2·Z0)` (transverse) and `w_out = w_in(other side) + f/(2·Zt)`
+//! (torsional); the heat `|f·Δv|` then updates the contact temperature.
+//!
+//! ```
+//! use rosin::{BowedString, Controls, VoiceConfig};
+//! let mut s = BowedString::new(&VoiceConfig::default(), 96_000.0).unwrap();
+//! s.set_controls(&Controls { bow_force_n: 0.3, bow_velocity_m_per_s: 0.05, beta: 0.1,
+//!     f0_hz: 146.8, bow_on: true });
+//! let slips = (0..38_400).filter(|_| s.tick().contact.is_slipping()).count();
+//! assert!(slips > 0);
+//! ```
+
+use crate::bow::{coulomb, ContactState, Frame};
+use crate::config::{FrictionModel, StringConfig, VoiceConfig};
+use crate::controls::{Controls, Ramp, DEFAULT_RAMP_S};
+use crate::error::ConfigError;
+use crate::friction_curve::FrictionCurve;
+use crate::thermal::{ThermalCoefficients, ThermalContact};
+use crate::waveguide::Waveguide;
+
+/// Internal samples between filter redesigns while f0 or β move (delays follow every sample).
+pub const DESIGN_INTERVAL: u32 = 32;
+/// Lowest internal rate accepted (Hz).
+pub const MIN_INTERNAL_RATE_HZ: f64 = 8_000.0;
+/// Highest internal rate accepted (Hz).
+pub const MAX_INTERNAL_RATE_HZ: f64 = 1_600_000.0;
+
+/// One bowed string running at its own internal rate.
+#[derive(Debug, Clone)]
+pub struct BowedString {
+    fs: f64,
+    string: StringConfig,
+    curve: FrictionCurve,
+    model: FrictionModel,
+    thermal_coeffs: ThermalCoefficients,
+    thermal: ThermalContact,
+    stuck: bool,
+    waveguide: Waveguide,
+    controls: Controls,
+    snap_next: bool,
+    ramp_len: u32,
+    force: Ramp,
+    velocity: Ramp,
+    beta: Ramp,
+    f0: Ramp,
+    designed: (f64, f64),
+    design_countdown: u32,
+    load_slope: f64,
+    inv_2z0: f64,
+    inv_2zt: f64,
+    two_z0: f64,
+    excitation: f64,
+}
+
+impl BowedString {
+    /// Builds a string for `config` running at `internal_rate_hz`. Allocates.
+    pub fn new(config: &VoiceConfig, internal_rate_hz: f64) -> Result<Self, ConfigError> {
+        config.validate()?;
+        if !(internal_rate_hz >= MIN_INTERNAL_RATE_HZ && internal_rate_hz <= MAX_INTERNAL_RATE_HZ) {
+            return Err(ConfigError::new(
+                "internal_rate_hz",
+                format!("{internal_rate_hz} Hz is outside [{MIN_INTERNAL_RATE_HZ}, {MAX_INTERNAL_RATE_HZ}]"),
+            ));
+        }
+        let h = 1.0 / internal_rate_hz;
+        let thermal_coeffs = ThermalCoefficients::new(&config.curve, &config.contact, h)?;
+        let thermal = ThermalContact::new(&thermal_coeffs);
+        let s = &config.string;
+        let z_e = s.bow_point_impedance_kg_per_s();
+        let controls = Controls { f0_hz: s.f0_hz, ..Controls::default() };
+        let mut string = Self {
+            fs: internal_rate_hz,
+            string: s.clone(),
+            curve: config.curve,
+            model: config.model,
+            thermal_coeffs,
+            thermal,
+            stuck: true,
+            waveguide: Waveguide::new(s, internal_rate_hz),
+            controls,
+            snap_next: true,
+            ramp_len: (DEFAULT_RAMP_S * internal_rate_hz).round().max(1.0) as u32,
+            force: Ramp::new(0.0),
+            velocity: Ramp::new(0.0),
+            beta: Ramp::new(controls.beta),
+            f0: Ramp::new(controls.f0_hz),
+            designed: (f64::NAN, f64::NAN),
+            design_countdown: 0,
+            load_slope: 2.0 * z_e,
+            inv_2z0: 0.5 / s.impedance_kg_per_s,
+            inv_2zt: 0.5 / s.torsional_impedance_kg_per_s,
+            two_z0: 2.0 * s.impedance_kg_per_s,
+            excitation: 0.0,
+        };
+        string.redesign();
+        Ok(string)
+    }
+
+    /// Sets the controls; each moves to its new value over the ramp time. The first call after
+    /// construction or [`BowedString::reset`] takes effect at once.
+    pub fn set_controls(&mut self, controls: &Controls) {
+        let c = controls.sanitized(&self.controls);
+        self.controls = c;
+        let len = if self.snap_next { 0 } else { self.ramp_len };
+        self.snap_next = false;
+        self.force.set(c.effective_force_n(), len);
+        self.velocity.set(c.bow_velocity_m_per_s, len);
+        self.beta.set(c.beta, len);
+        self.f0.set(c.f0_hz, len);
+        if len == 0 {
+            self.redesign();
+        }
+    }
+
+    /// The controls last set (after sanitising).
+    pub fn controls(&self) -> &Controls {
+        &self.controls
+    }
+
+    /// Sets the ramp time of control changes (s), at least one sample.
+    pub fn set_ramp_time(&mut self, seconds: f64) {
+        if seconds.is_finite() {
+            self.ramp_len = (seconds.clamp(0.0, 1.0) * self.fs).round().max(1.0) as u32;
+        }
+    }
+
+    /// Switches the friction law. No allocation; the contact temperature carries on.
+    pub fn set_model(&mut self, model: FrictionModel) {
+        self.model = model;
+    }
+
+    /// The friction law in use.
+    pub fn model(&self) -> FrictionModel {
+        self.model
+    }
+
+    /// Silences the string and cools the contact; keeps the controls, which the next
+    /// [`BowedString::set_controls`] sets without a ramp. Equivalent to a fresh construction with
+    /// the same configuration, bit for bit. No allocation.
+    pub fn reset(&mut self) {
+        self.waveguide.clear();
+        self.thermal.reset(&self.thermal_coeffs);
+        self.stuck = true;
+        self.excitation = 0.0;
+        self.snap_next = true;
+        let c = Controls { f0_hz: self.string.f0_hz, ..Controls::default() };
+        self.controls = c;
+        self.force.jump(0.0);
+        self.velocity.jump(0.0);
+        self.beta.jump(c.beta);
+        self.f0.jump(c.f0_hz);
+        self.design_countdown = 0;
+        self.redesign();
+    }
+
+    /// Adds a velocity impulse (m/s) at the bow point on the next sample, as a pluck or strike.
+    pub fn excite(&mut self, velocity_m_per_s: f64) {
+        if velocity_m_per_s.is_finite() {
+            self.excitation += velocity_m_per_s.clamp(-10.0, 10.0);
+        }
+    }
+
+    fn redesign(&mut self) {
+        let key = (self.f0.value(), self.beta.value());
+        if key != self.designed {
+            self.waveguide.design(key.0, key.1);
+            self.designed = key;
+        }
+    }
+
+    /// Advances one internal sample and reports it.
+    #[inline]
+    pub fn tick(&mut self) -> Frame {
+        let force = self.force.advance();
+        let v_bow = self.velocity.advance();
+        if self.beta.is_moving() || self.f0.is_moving() {
+            let (beta, f0) = (self.beta.advance(), self.f0.advance());
+            if self.design_countdown == 0 {
+                self.redesign();
+                self.design_countdown = DESIGN_INTERVAL;
+            } else {
+                self.waveguide.set_delays(f0, beta);
+            }
+            self.design_countdown -= 1;
+        } else if self.designed != (self.f0.value(), self.beta.value()) {
+            self.redesign();
+        }
+
+        let incoming = self.waveguide.incoming();
+        let v_h = incoming.v_history();
+        let d = v_bow - v_h;
+        let (friction_force_n, contact, mu_used) = if force > 0.0 {
+            match self.model {
+                FrictionModel::Thermal => {
+                    let mu = self.thermal.mu(&self.thermal_coeffs);
+                    let (f, s) = coulomb(d, self.load_slope, force, mu);
+                    (f, s, mu)
+                }
+                FrictionModel::Curve => {
+                    let (f, s) = self.curve.solve(d, self.load_slope, force, &mut self.stuck);
+                    (f, s, f.abs() / force)
+                }
+            }
+        } else {
+            self.stuck = true;
+            (0.0, ContactState::Lifted, 0.0)
+        };
+        let v_string = if contact == ContactState::Stick { v_bow } else { v_h + friction_force_n / self.load_slope };
+        let v_rel = if contact == ContactState::Stick { 0.0 } else { v_string - v_bow };
+        let transverse = friction_force_n * self.inv_2z0 + self.excitation;
+        let torsional = friction_force_n * self.inv_2zt;
+        self.excitation = 0.0;
+        let v_out_bridge = incoming.v_in_finger + transverse;
+        self.waveguide.push(
+            v_out_bridge,
+            incoming.v_in_bridge + transverse,
+            incoming.w_in_finger + torsional,
+            incoming.w_in_bridge + torsional,
+        );
+        let temperature_rise_k = if self.model == FrictionModel::Thermal {
+            let heat = (friction_force_n * v_rel).abs();
+            self.thermal.step(&self.thermal_coeffs, heat, v_rel.abs(), force)
+        } else {
+            0.0
+        };
+        Frame {
+            bridge_force_n: self.two_z0 * v_out_bridge,
+            v_string_m_per_s: v_string,
+            v_out_bridge_m_per_s: v_out_bridge,
+            v_rel_m_per_s: v_rel,
+            temperature_rise_k,
+            friction_coefficient: mu_used,
+            friction_force_n,
+            v_bow_m_per_s: v_bow,
+            bow_force_n: force,
+            contact,
+        }
+    }
+
+    /// Internal sample rate (Hz).
+    pub fn sample_rate_hz(&self) -> f64 {
+        self.fs
+    }
+
+    /// Load-line slope 2·Z_e (kg/s).
+    pub fn load_slope_kg_per_s(&self) -> f64 {
+        self.load_slope
+    }
+
+    /// The waveguide (for inspection).
+    pub fn waveguide(&self) -> &Waveguide {
+        &self.waveguide
+    }
+
+    /// The thermal coefficients (calibration, kernel).
+    pub fn thermal_coefficients(&self) -> &ThermalCoefficients {
+        &self.thermal_coeffs
+    }
+
+    /// Current contact temperature rise (K).
+    pub fn temperature_rise_k(&self) -> f64 {
+        self.thermal.temperature_rise_k()
+    }
+
+    /// The string configuration.
+    pub fn string_config(&self) -> &StringConfig {
+        &self.string
+    }
+
+    /// Bytes of per-voice state held on the heap (delay lines, calibration table).
+    pub fn heap_bytes(&self) -> usize {
+        self.waveguide.delay_bytes() + crate::calibration::TABLE_LEN * std::mem::size_of::<f64>()
+    }
+
+    /// Whether all state is finite.
+    pub fn is_finite(&self) -> bool {
+        self.waveguide.is_finite() && self.thermal.is_finite()
+    }
+}

@@ -1,0 +1,169 @@
+//! A voice at the host rate: the bowed string at its internal rate, decimated to the host rate,
+//! with the blow-up guard.
+//!
+//! The internal rate is the integer multiple `M = round(target/fs_host)` (at least 1) of the host
+//! rate nearest the model's [`Quality`] target, so 44.1 kHz runs at 88.2 kHz, 48 kHz at 96 kHz,
+//! 192 kHz natively (Normal quality). Host rates from [`MIN_HOST_RATE_HZ`] to
+//! [`MAX_HOST_RATE_HZ`] are accepted; M is capped at [`MAX_OVERSAMPLING`].
+
+use crate::bow::Frame;
+use crate::config::{FrictionModel, Quality, VoiceConfig};
+use crate::controls::Controls;
+use crate::error::ConfigError;
+use crate::resample::Decimator;
+use crate::string::BowedString;
+
+/// Lowest host rate accepted (Hz).
+pub const MIN_HOST_RATE_HZ: f64 = 1_000.0;
+/// Highest host rate accepted (Hz).
+pub const MAX_HOST_RATE_HZ: f64 = 768_000.0;
+/// Largest oversampling factor.
+pub const MAX_OVERSAMPLING: usize = 96;
+/// A bridge force beyond this (N) means the voice has blown up; it is reset and flagged.
+pub const MAX_BRIDGE_FORCE_N: f64 = 1_000.0;
+
+/// Oversampling factor for `quality` at host rate `host_rate_hz`.
+pub fn oversampling_for(quality: Quality, host_rate_hz: f64) -> usize {
+    let m = (quality.target_rate_hz() / host_rate_hz).round();
+    (m.max(1.0) as usize).min(MAX_OVERSAMPLING)
+}
+
+/// One bowed string at the host rate.
+#[derive(Debug, Clone)]
+pub struct Voice {
+    string: BowedString,
+    decimator: Decimator,
+    factor: usize,
+    host_rate_hz: f64,
+    faults: u64,
+    last: Frame,
+}
+
+impl Voice {
+    /// Builds a voice for `config` at `host_rate_hz`. Allocates (delay lines, tables, FIR).
+    pub fn new(config: &VoiceConfig, host_rate_hz: f64) -> Result<Self, ConfigError> {
+        if !(host_rate_hz >= MIN_HOST_RATE_HZ && host_rate_hz <= MAX_HOST_RATE_HZ) {
+            return Err(ConfigError::new(
+                "sample_rate_hz",
+                format!("{host_rate_hz} Hz is outside [{MIN_HOST_RATE_HZ}, {MAX_HOST_RATE_HZ}]"),
+            ));
+        }
+        let factor = oversampling_for(config.quality(), host_rate_hz);
+        let string = BowedString::new(config, host_rate_hz * factor as f64)?;
+        Ok(Self {
+            string,
+            decimator: Decimator::new(factor),
+            factor,
+            host_rate_hz,
+            faults: 0,
+            last: Frame::default(),
+        })
+    }
+
+    /// Sets the controls (ramped; see [`BowedString::set_controls`]).
+    pub fn set_controls(&mut self, controls: &Controls) {
+        self.string.set_controls(controls);
+    }
+
+    /// The controls in force.
+    pub fn controls(&self) -> &Controls {
+        self.string.controls()
+    }
+
+    /// Switches the friction law (no allocation).
+    pub fn set_model(&mut self, model: FrictionModel) {
+        self.string.set_model(model);
+    }
+
+    /// Adds a velocity impulse at the bow (m/s): a pluck.
+    pub fn excite(&mut self, velocity_m_per_s: f64) {
+        self.string.excite(velocity_m_per_s);
+    }
+
+    /// Back to silence, bit-identical to a new voice. No allocation.
+    pub fn reset(&mut self) {
+        self.string.reset();
+        self.decimator.reset();
+        self.last = Frame::default();
+    }
+
+    /// Renders `out.len()` host samples of bridge force (N).
+    pub fn process(&mut self, out: &mut [f32]) {
+        for y in out.iter_mut() {
+            *y = self.next_sample();
+        }
+    }
+
+    /// Renders like [`Voice::process`] and reports, per host sample, the frame of the last
+    /// internal sample. `frames` must be at least as long as `out` (extra entries untouched).
+    pub fn process_frames(&mut self, out: &mut [f32], frames: &mut [Frame]) {
+        for (y, fr) in out.iter_mut().zip(frames.iter_mut()) {
+            *y = self.next_sample();
+            *fr = self.last;
+        }
+    }
+
+    #[inline]
+    fn next_sample(&mut self) -> f32 {
+        for _ in 0..self.factor {
+            self.last = self.string.tick();
+            self.decimator.push(self.last.bridge_force_n);
+        }
+        let y = self.decimator.output();
+        if !(y.abs() <= MAX_BRIDGE_FORCE_N) || !self.last.v_string_m_per_s.is_finite() {
+            self.faults += 1;
+            let controls = *self.string.controls();
+            self.reset();
+            self.string.set_controls(&controls);
+            return 0.0;
+        }
+        let y = y as f32;
+        if y.abs() < f32::MIN_POSITIVE {
+            0.0
+        } else {
+            y
+        }
+    }
+
+    /// Number of times the voice blew up and was reset since construction.
+    pub fn fault_count(&self) -> u64 {
+        self.faults
+    }
+
+    /// The last internal frame.
+    pub fn last_frame(&self) -> &Frame {
+        &self.last
+    }
+
+    /// The string core.
+    pub fn string(&self) -> &BowedString {
+        &self.string
+    }
+
+    /// Host rate (Hz).
+    pub fn host_rate_hz(&self) -> f64 {
+        self.host_rate_hz
+    }
+
+    /// Internal rate (Hz).
+    pub fn internal_rate_hz(&self) -> f64 {
+        self.string.sample_rate_hz()
+    }
+
+    /// Oversampling factor.
+    pub fn oversampling(&self) -> usize {
+        self.factor
+    }
+
+    /// Output latency (host samples) of the decimator.
+    pub fn latency_samples(&self) -> f64 {
+        self.decimator.latency_internal_samples() as f64 / self.factor as f64
+    }
+
+    /// Total state memory of the voice (bytes): the struct plus its heap buffers.
+    pub fn state_bytes(&self) -> usize {
+        std::mem::size_of::<Self>()
+            + self.string.heap_bytes()
+            + self.decimator.taps().len() * 3 * std::mem::size_of::<f32>()
+    }
+}

@@ -1,0 +1,293 @@
+//! The string as a digital waveguide split at the bow (McIntyre, Schumacher & Woodhouse 1983;
+//! `physics.md` §3.1–3.4).
+//!
+//! Four segments, each a round trip from the bow to a termination and back: transverse bridge
+//! side (βL) and finger side ((1−β)L), and the same two for torsional waves, whose delays are
+//! shorter by `c/c_t`. Each segment is a fractional delay, a constant-Q loss filter, (transverse
+//! only) a stiffness dispersion allpass, and the sign inversion of a rigid end.
+//!
+//! Tuning: the loop (bridge + finger round trips) has phase delay exactly `fs/f0` samples at f0,
+//! filter phase delays included, so the free string sounds at f0 for any β. When β is so small
+//! that the bridge segment would be shorter than its filters plus [`MIN_DELAY_SAMPLES`], the
+//! bow is moved out to the smallest feasible β (reported by [`Waveguide::beta_effective`]); the
+//! pitch is kept. Torsional segments are clamped the same way without moving the bow (their
+//! exact tuning is not audible). Stopping the string (a new f0) keeps the tension, mass and
+//! stiffness: the stopped length is `c/(2·f0)`.
+
+use crate::config::{StringConfig, BETA_MAX, F0_MIN_HZ};
+use crate::delay::{DelayLine, MIN_DELAY_SAMPLES};
+use crate::reflection::{
+    allpass_phase_delay, design_dispersion, design_loss, stiff_phase_delay_s, AllpassCascade,
+    OnePole, OnePoleState, DISPERSION_FIT_HZ, DISPERSION_STAGES,
+};
+use std::f64::consts::PI;
+
+/// Room (samples) kept for the bridge segment's filter delays when β is clamped.
+pub const BRIDGE_FILTER_ALLOWANCE_SAMPLES: f64 = 2.0;
+/// Extra delay-line room (samples) beyond the longest nominal delay.
+const CAPACITY_MARGIN_SAMPLES: f64 = 64.0;
+
+/// One round trip bow → end → bow.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Segment {
+    line: DelayLine,
+    delay_samples: f64,
+    loss: OnePole,
+    loss_state: OnePoleState,
+    dispersion_coeff: f64,
+    dispersion: AllpassCascade,
+    filter_delay_samples: f64,
+}
+
+impl Segment {
+    fn new(max_delay_samples: f64) -> Self {
+        Self {
+            line: DelayLine::new(max_delay_samples + CAPACITY_MARGIN_SAMPLES),
+            delay_samples: MIN_DELAY_SAMPLES,
+            loss: OnePole::default(),
+            loss_state: OnePoleState::default(),
+            dispersion_coeff: 0.0,
+            dispersion: AllpassCascade::default(),
+            filter_delay_samples: 0.0,
+        }
+    }
+
+    /// The wave arriving back at the bow from this segment.
+    #[inline]
+    fn reflect(&mut self) -> f64 {
+        let x = self.line.read(self.delay_samples);
+        let y = self.loss_state.tick(&self.loss, x);
+        let y = if self.dispersion_coeff != 0.0 {
+            self.dispersion.tick(self.dispersion_coeff, y)
+        } else {
+            y
+        };
+        -y
+    }
+
+    fn set_total_delay(&mut self, total_samples: f64) {
+        self.delay_samples = (total_samples - self.filter_delay_samples)
+            .clamp(MIN_DELAY_SAMPLES, self.line.max_delay());
+    }
+
+    fn clear(&mut self) {
+        self.line.clear();
+        self.loss_state = OnePoleState::default();
+        self.dispersion = AllpassCascade::default();
+    }
+
+    /// Loss filter coefficients.
+    pub fn loss(&self) -> OnePole {
+        self.loss
+    }
+
+    /// Dispersion allpass coefficient (0 = none).
+    pub fn dispersion_coeff(&self) -> f64 {
+        self.dispersion_coeff
+    }
+
+    /// Current delay-line length (samples), excluding filter delays.
+    pub fn delay_samples(&self) -> f64 {
+        self.delay_samples
+    }
+
+    fn is_finite(&self) -> bool {
+        self.line.is_finite() && self.delay_samples.is_finite()
+    }
+}
+
+/// Waves arriving back at the bow at one sample (m/s; torsional ones as surface velocity).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Incoming {
+    /// Transverse wave from the bridge side.
+    pub v_in_bridge: f64,
+    /// Transverse wave from the finger side.
+    pub v_in_finger: f64,
+    /// Torsional wave from the bridge side.
+    pub w_in_bridge: f64,
+    /// Torsional wave from the finger side.
+    pub w_in_finger: f64,
+}
+
+impl Incoming {
+    /// History velocity v_h: the bow-point velocity with no bow force.
+    #[inline]
+    pub fn v_history(&self) -> f64 {
+        self.v_in_bridge + self.v_in_finger + self.w_in_bridge + self.w_in_finger
+    }
+}
+
+/// The four segments and the tuning logic.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Waveguide {
+    fs: f64,
+    tension_n: f64,
+    mass_kg_per_m: f64,
+    ei_n_m2: f64,
+    wave_speed: f64,
+    q: f64,
+    q_torsional: f64,
+    torsion_ratio: f64,
+    torsion: bool,
+    bridge: Segment,
+    finger: Segment,
+    tors_bridge: Segment,
+    tors_finger: Segment,
+    beta_effective: f64,
+}
+
+impl Waveguide {
+    /// Builds the waveguide for `string` at `fs` Hz, sized for f0 down to [`F0_MIN_HZ`].
+    /// Allocates. Call [`Waveguide::design`] before use.
+    pub fn new(string: &StringConfig, fs: f64) -> Self {
+        let longest = fs / F0_MIN_HZ;
+        let ratio = string.wave_speed_m_per_s() / string.torsional_wave_speed_m_per_s;
+        let mut wg = Self {
+            fs,
+            tension_n: string.tension_n(),
+            mass_kg_per_m: string.mass_per_length_kg_per_m(),
+            ei_n_m2: string.bending_stiffness_n_m2,
+            wave_speed: string.wave_speed_m_per_s(),
+            q: string.q_transverse,
+            q_torsional: string.q_torsional,
+            torsion_ratio: ratio,
+            torsion: string.torsion,
+            bridge: Segment::new(longest * BETA_MAX),
+            finger: Segment::new(longest),
+            tors_bridge: Segment::new(if string.torsion { longest * BETA_MAX * ratio } else { 0.0 }),
+            tors_finger: Segment::new(if string.torsion { longest * ratio } else { 0.0 }),
+            beta_effective: 0.1,
+        };
+        wg.design(string.f0_hz, 0.1);
+        wg
+    }
+
+    /// Recomputes the filters for fundamental `f0_hz` and bow position `beta`, and sets the delays.
+    /// No allocation; costs a few µs (bisection for the dispersion allpass).
+    pub fn design(&mut self, f0_hz: f64, beta: f64) {
+        let fs = self.fs;
+        let loop_samples = fs / f0_hz;
+        let w0 = 2.0 * PI * f0_hz / fs;
+        let stopped_length = self.wave_speed / (2.0 * f0_hz);
+        let fit_hz = DISPERSION_FIT_HZ.min(fs / 8.0);
+        let wd = 2.0 * PI * fit_hz / fs;
+        let beta = self.feasible_beta(beta, loop_samples);
+        for (seg, fraction) in [(&mut self.bridge, beta), (&mut self.finger, 1.0 - beta)] {
+            let total = fraction * loop_samples;
+            seg.loss = design_loss(total / fs, self.q, f0_hz, fs);
+            let length = fraction * stopped_length;
+            let p = |w: f64| {
+                stiff_phase_delay_s(w * fs, length, self.tension_n, self.mass_kg_per_m, self.ei_n_m2) * fs
+            };
+            let mut a = if self.ei_n_m2 > 0.0 && wd > 1.5 * w0 {
+                design_dispersion(p(w0) - p(wd), w0, wd)
+            } else {
+                0.0
+            };
+            let loss_delay = seg.loss.phase_delay(w0);
+            let stages = DISPERSION_STAGES as f64;
+            if total - loss_delay - stages * allpass_phase_delay(a, w0) < MIN_DELAY_SAMPLES {
+                a = 0.0; // too short for its dispersion: degrade to a dispersionless segment
+            }
+            seg.dispersion_coeff = a;
+            seg.filter_delay_samples =
+                loss_delay + if a != 0.0 { stages * allpass_phase_delay(a, w0) } else { 0.0 };
+        }
+        if self.torsion {
+            let ft = f0_hz / self.torsion_ratio;
+            for (seg, fraction) in [(&mut self.tors_bridge, beta), (&mut self.tors_finger, 1.0 - beta)] {
+                let total = fraction * loop_samples * self.torsion_ratio;
+                seg.loss = design_loss(total / fs, self.q_torsional, ft, fs);
+                seg.filter_delay_samples = seg.loss.phase_delay(2.0 * PI * ft / fs);
+            }
+        }
+        self.set_delays(f0_hz, beta);
+    }
+
+    /// Smallest β whose bridge segment fits its filters (see the module docs).
+    fn feasible_beta(&self, beta: f64, loop_samples: f64) -> f64 {
+        let _ = self;
+        beta.max((MIN_DELAY_SAMPLES + BRIDGE_FILTER_ALLOWANCE_SAMPLES) / loop_samples).min(BETA_MAX)
+    }
+
+    /// Sets the delay lengths for `f0_hz` and `beta` using the current filters (cheap: call per
+    /// sample while a control moves).
+    #[inline]
+    pub fn set_delays(&mut self, f0_hz: f64, beta: f64) {
+        let loop_samples = self.fs / f0_hz;
+        let beta = self.feasible_beta(beta, loop_samples);
+        self.beta_effective = beta;
+        let bridge_total = beta * loop_samples;
+        let finger_total = loop_samples - bridge_total;
+        self.bridge.set_total_delay(bridge_total);
+        self.finger.set_total_delay(finger_total);
+        if self.torsion {
+            self.tors_bridge.set_total_delay(bridge_total * self.torsion_ratio);
+            self.tors_finger.set_total_delay(finger_total * self.torsion_ratio);
+        }
+    }
+
+    /// The bow position in force after the feasibility clamp.
+    pub fn beta_effective(&self) -> f64 {
+        self.beta_effective
+    }
+
+    /// Reads the four incoming waves for this sample.
+    #[inline]
+    pub fn incoming(&mut self) -> Incoming {
+        let (w_in_bridge, w_in_finger) = if self.torsion {
+            (self.tors_bridge.reflect(), self.tors_finger.reflect())
+        } else {
+            (0.0, 0.0)
+        };
+        Incoming {
+            v_in_bridge: self.bridge.reflect(),
+            v_in_finger: self.finger.reflect(),
+            w_in_bridge,
+            w_in_finger,
+        }
+    }
+
+    /// Writes the outgoing waves of this sample: `v_out_*` transverse, `w_out_*` torsional.
+    #[inline]
+    pub fn push(&mut self, v_out_bridge: f64, v_out_finger: f64, w_out_bridge: f64, w_out_finger: f64) {
+        self.bridge.line.push(v_out_bridge);
+        self.finger.line.push(v_out_finger);
+        if self.torsion {
+            self.tors_bridge.line.push(w_out_bridge);
+            self.tors_finger.line.push(w_out_finger);
+        }
+    }
+
+    /// Silences the string (keeps the design).
+    pub fn clear(&mut self) {
+        for s in [&mut self.bridge, &mut self.finger, &mut self.tors_bridge, &mut self.tors_finger] {
+            s.clear();
+        }
+    }
+
+    /// The segments: transverse bridge, transverse finger, torsional bridge, torsional finger.
+    pub fn segments(&self) -> [&Segment; 4] {
+        [&self.bridge, &self.finger, &self.tors_bridge, &self.tors_finger]
+    }
+
+    /// Whether torsional waves are simulated.
+    pub fn has_torsion(&self) -> bool {
+        self.torsion
+    }
+
+    /// Sample rate (Hz).
+    pub fn sample_rate_hz(&self) -> f64 {
+        self.fs
+    }
+
+    /// State memory (bytes) held by the delay lines.
+    pub fn delay_bytes(&self) -> usize {
+        self.segments().iter().map(|s| s.line.bytes()).sum()
+    }
+
+    /// Whether every stored wave is finite.
+    pub fn is_finite(&self) -> bool {
+        self.segments().iter().all(|s| s.is_finite())
+    }
+}

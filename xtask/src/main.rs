@@ -1,0 +1,1 @@
+fn main() { eprintln!("xtask: bundling arrives with the plugin (issue 4)"); std::process::exit(2); }
