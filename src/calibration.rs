@@ -40,7 +40,8 @@ pub fn steady_temperature_rise_k(curve: &FrictionCurve, contact: &ContactConfig,
     let radius = contact.contact_radius_at_1n_m * force.sqrt();
     let area = PI * contact.contact_radius_at_1n_m.powi(2) * force;
     let convection = contact.layer_heat_capacity_j_per_m2_k() * radius * v;
-    let conduction = area * contact.rig_moving_side.effusivity() * (RENEWAL_FACTOR * v / radius).sqrt();
+    let conduction =
+        area * contact.rig_moving_side.effusivity() * (RENEWAL_FACTOR * v / radius).sqrt();
     curve.mu(v) * force * v / (convection + conduction)
 }
 
@@ -88,7 +89,11 @@ impl ThermalCalibration {
             }
             mu.push(curve.mu((0.5 * (lo + hi)).exp()));
         }
-        Ok(Self { step_k, inv_step: 1.0 / step_k, mu })
+        Ok(Self {
+            step_k,
+            inv_step: 1.0 / step_k,
+            mu,
+        })
     }
 
     /// Friction coefficient at contact temperature rise `theta_k` (K); linear interpolation,

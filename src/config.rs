@@ -83,7 +83,12 @@ impl StringConfig {
         check_range("string.f0_hz", self.f0_hz, F0_MIN_HZ, F0_MAX_HZ)?;
         check_positive("string.length_m", self.length_m, 10.0)?;
         check_positive("string.impedance_kg_per_s", self.impedance_kg_per_s, 100.0)?;
-        check_range("string.bending_stiffness_n_m2", self.bending_stiffness_n_m2, 0.0, 1.0)?;
+        check_range(
+            "string.bending_stiffness_n_m2",
+            self.bending_stiffness_n_m2,
+            0.0,
+            1.0,
+        )?;
         check_range("string.q_transverse", self.q_transverse, 5.0, 1e5)?;
         check_positive(
             "string.torsional_wave_speed_m_per_s",
@@ -200,13 +205,29 @@ impl ContactConfig {
     }
     /// Checks every field; names the first one out of range.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        check_range("bow.contact.contact_radius_at_1n_m", self.contact_radius_at_1n_m, 1e-6, 1e-2)?;
-        check_range("bow.contact.layer_thickness_m", self.layer_thickness_m, 1e-9, 1e-3)?;
+        check_range(
+            "bow.contact.contact_radius_at_1n_m",
+            self.contact_radius_at_1n_m,
+            1e-6,
+            1e-2,
+        )?;
+        check_range(
+            "bow.contact.layer_thickness_m",
+            self.layer_thickness_m,
+            1e-9,
+            1e-3,
+        )?;
         self.rosin.validate("bow.contact.rosin")?;
         self.string_side.validate("bow.contact.string_side")?;
         self.bow_side.validate("bow.contact.bow_side")?;
-        self.rig_moving_side.validate("bow.contact.rig_moving_side")?;
-        check_range("bow.contact.calibration_force_n", self.calibration_force_n, 1e-3, 100.0)?;
+        self.rig_moving_side
+            .validate("bow.contact.rig_moving_side")?;
+        check_range(
+            "bow.contact.calibration_force_n",
+            self.calibration_force_n,
+            1e-3,
+            100.0,
+        )?;
         check_range("bow.contact.mu_scale", self.mu_scale, 0.1, 10.0)
     }
 }

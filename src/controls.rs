@@ -32,7 +32,13 @@ pub struct Controls {
 
 impl Default for Controls {
     fn default() -> Self {
-        Self { bow_force_n: 0.0, bow_velocity_m_per_s: 0.0, beta: 0.1, f0_hz: 146.8, bow_on: false }
+        Self {
+            bow_force_n: 0.0,
+            bow_velocity_m_per_s: 0.0,
+            beta: 0.1,
+            f0_hz: 146.8,
+            bow_on: false,
+        }
     }
 }
 
@@ -72,7 +78,12 @@ pub struct Ramp {
 impl Ramp {
     /// A ramp resting at `value`.
     pub fn new(value: f64) -> Self {
-        Self { value, target: value, step: 0.0, remaining: 0 }
+        Self {
+            value,
+            target: value,
+            step: 0.0,
+            remaining: 0,
+        }
     }
     /// Heads for `target` over `len` steps (0 or 1 = jump).
     #[inline]
@@ -97,7 +108,11 @@ impl Ramp {
     pub fn advance(&mut self) -> f64 {
         if self.remaining > 0 {
             self.remaining -= 1;
-            self.value = if self.remaining == 0 { self.target } else { self.value + self.step };
+            self.value = if self.remaining == 0 {
+                self.target
+            } else {
+                self.value + self.step
+            };
         }
         self.value
     }

@@ -27,8 +27,13 @@ pub struct DelayLine {
 impl DelayLine {
     /// A line that can delay by up to `max_delay_samples`. Allocates.
     pub fn new(max_delay_samples: f64) -> Self {
-        let len = (max_delay_samples.max(MIN_DELAY_SAMPLES).ceil() as usize + 4).next_power_of_two();
-        Self { buf: vec![0.0; len], mask: len - 1, write: 0 }
+        let len =
+            (max_delay_samples.max(MIN_DELAY_SAMPLES).ceil() as usize + 4).next_power_of_two();
+        Self {
+            buf: vec![0.0; len],
+            mask: len - 1,
+            write: 0,
+        }
     }
 
     /// Largest delay (samples) that can be read.

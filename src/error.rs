@@ -14,7 +14,10 @@ pub struct ConfigError {
 impl ConfigError {
     /// Builds an error for `field` with `reason`.
     pub fn new(field: &'static str, reason: impl Into<String>) -> Self {
-        Self { field, reason: reason.into() }
+        Self {
+            field,
+            reason: reason.into(),
+        }
     }
 }
 
@@ -29,7 +32,10 @@ impl std::error::Error for ConfigError {}
 /// Checks that `value` is finite and inside `[lo, hi]`; names `field` in the error otherwise.
 pub fn check_range(field: &'static str, value: f64, lo: f64, hi: f64) -> Result<(), ConfigError> {
     if !value.is_finite() {
-        return Err(ConfigError::new(field, format!("must be a finite number, got {value}")));
+        return Err(ConfigError::new(
+            field,
+            format!("must be a finite number, got {value}"),
+        ));
     }
     if value < lo || value > hi {
         return Err(ConfigError::new(
@@ -43,7 +49,10 @@ pub fn check_range(field: &'static str, value: f64, lo: f64, hi: f64) -> Result<
 /// Checks that `value` is finite and strictly positive, at most `hi`.
 pub fn check_positive(field: &'static str, value: f64, hi: f64) -> Result<(), ConfigError> {
     if !value.is_finite() {
-        return Err(ConfigError::new(field, format!("must be a finite number, got {value}")));
+        return Err(ConfigError::new(
+            field,
+            format!("must be a finite number, got {value}"),
+        ));
     }
     if value <= 0.0 || value > hi {
         return Err(ConfigError::new(

@@ -80,9 +80,17 @@ impl FrictionCurve {
     /// Checks every field.
     pub fn validate(&self) -> Result<(), ConfigError> {
         check_range("bow.curve.fast_amplitude", self.fast_amplitude, 0.0, 10.0)?;
-        check_positive("bow.curve.fast_speed_m_per_s", self.fast_speed_m_per_s, 100.0)?;
+        check_positive(
+            "bow.curve.fast_speed_m_per_s",
+            self.fast_speed_m_per_s,
+            100.0,
+        )?;
         check_range("bow.curve.slow_amplitude", self.slow_amplitude, 0.0, 10.0)?;
-        check_positive("bow.curve.slow_speed_m_per_s", self.slow_speed_m_per_s, 100.0)?;
+        check_positive(
+            "bow.curve.slow_speed_m_per_s",
+            self.slow_speed_m_per_s,
+            100.0,
+        )?;
         check_positive("bow.curve.dynamic_mu", self.dynamic_mu, 10.0)
     }
 
@@ -97,20 +105,27 @@ impl FrictionCurve {
     ///
     /// Rule: a stuck string stays stuck while `|load_slope·d| ≤ μ_s·F`; a slipping string follows
     /// the slip root and re-sticks only when that root disappears.
-    pub fn solve(&self, d: f64, load_slope: f64, force_n: f64, stuck: &mut bool) -> (f64, ContactState) {
+    pub fn solve(
+        &self,
+        d: f64,
+        load_slope: f64,
+        force_n: f64,
+        stuck: &mut bool,
+    ) -> (f64, ContactState) {
         let sign = if d < 0.0 { -1.0 } else { 1.0 };
         let dmag = d.abs();
         let stick_possible = load_slope * dmag <= self.static_mu() * force_n;
-        if stick_possible {
-            if *stuck || !self.slip_root_exists(dmag, load_slope, force_n) {
-                *stuck = true;
-                return (load_slope * d, ContactState::Stick);
-            }
+        if stick_possible && (*stuck || !self.slip_root_exists(dmag, load_slope, force_n)) {
+            *stuck = true;
+            return (load_slope * d, ContactState::Stick);
         }
         *stuck = false;
         let g = |u: f64| {
             let (mu, slope) = self.mu_and_slope(u);
-            (load_slope * (dmag - u) - force_n * mu, -load_slope - force_n * slope)
+            (
+                load_slope * (dmag - u) - force_n * mu,
+                -load_slope - force_n * slope,
+            )
         };
         let mut u = dmag;
         let mut state = ContactState::NotConverged;

@@ -5,7 +5,8 @@
 //! through the contact with renewal rate γ the kernel becomes `e^(−γt)/sqrt(π t)` with source
 //! `θ' + γθ`. The kernel is written as a sum of exponentials by quadrature of
 //! `1/sqrt(π t) = (1/π)∫ ξ^(−1/2) e^(−ξ t) dξ` on nodes log-spaced from [`XI_MIN_PER_S`] to
-//! `XI_MAX_STEPS/h` (trapezoid rule in ln ξ; its error falls like e^(−π²/Δ), about 0.4 % here),
+//! `XI_MAX_STEPS/h` (trapezoid rule in ln ξ with spacing Δ ≈ 1.6; its error falls like
+//! e^(−π²/Δ), about 0.3 %),
 //! plus a memoryless term that makes the first-step average exact (it stands for the nodes
 //! above ξ_max, which decay within a fraction of a step).
 //!
@@ -25,9 +26,10 @@
 use std::f64::consts::PI;
 
 /// Number of exponential nodes per surface.
-pub const MODES: usize = 10;
-/// Slowest node (1/s): memory beyond about 1/ξ_min ≈ 3 s is dropped.
-pub const XI_MIN_PER_S: f64 = 0.3;
+pub const MODES: usize = 13;
+/// Slowest node (1/s). It carries the whole quadrature mass below it, `(2/π)·sqrt(ξ)` up to the
+/// midpoint to the next node, so memory is kept for lags up to about 1/ξ_min = 100 s.
+pub const XI_MIN_PER_S: f64 = 0.01;
 /// Fastest node, in units of 1/h.
 pub const XI_MAX_STEPS: f64 = 30.0;
 
@@ -51,10 +53,23 @@ impl ConductionKernel {
         let mut w = [0.0; MODES];
         for j in 0..MODES {
             xi[j] = XI_MIN_PER_S * (delta * j as f64).exp();
-            let end = if j == 0 || j == MODES - 1 { 0.5 } else { 1.0 };
-            w[j] = end * xi[j].sqrt() * delta / PI;
+            w[j] = if j == 0 {
+                // ∫_0^{ξ_0·e^{Δ/2}} ξ^{-1/2} dξ / π: the slow tail lumped into the lowest node.
+                2.0 / PI * (xi[j] * (0.5 * delta).exp()).sqrt()
+            } else if j == MODES - 1 {
+                0.5 * xi[j].sqrt() * delta / PI
+            } else {
+                xi[j].sqrt() * delta / PI
+            };
         }
-        let mut k = Self { h, xi, w, decay0: [0.0; MODES], gain0: [0.0; MODES], c_inst: 0.0 };
+        let mut k = Self {
+            h,
+            xi,
+            w,
+            decay0: [0.0; MODES],
+            gain0: [0.0; MODES],
+            c_inst: 0.0,
+        };
         let (mut d0, mut g0) = ([0.0; MODES], [0.0; MODES]);
         k.coefficients(0.0, &mut d0, &mut g0);
         k.decay0 = d0;

@@ -26,6 +26,7 @@
 
 pub mod bow;
 pub mod calibration;
+pub mod classify;
 pub mod config;
 pub mod controls;
 pub mod delay;

@@ -77,7 +77,13 @@ pub struct PresetError {
 impl fmt::Display for PresetError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match &self.field {
-            Some(field) => write!(f, "{}: field `{}`: {}", self.path.display(), field, self.reason),
+            Some(field) => write!(
+                f,
+                "{}: field `{}`: {}",
+                self.path.display(),
+                field,
+                self.reason
+            ),
             None => write!(f, "{}: {}", self.path.display(), self.reason),
         }
     }
@@ -88,7 +94,11 @@ impl std::error::Error for PresetError {}
 impl Preset {
     /// Parses and validates preset text; `path` is used in errors only.
     pub fn from_toml_str(text: &str, path: &Path) -> Result<Self, PresetError> {
-        let err = |field: Option<String>, reason: String| PresetError { path: path.to_path_buf(), field, reason };
+        let err = |field: Option<String>, reason: String| PresetError {
+            path: path.to_path_buf(),
+            field,
+            reason,
+        };
         let preset: Preset = toml::from_str(text).map_err(|e| {
             let reason = e.message().to_string();
             let location = e
@@ -98,19 +108,22 @@ impl Preset {
                     format!(" (line {line})")
                 })
                 .unwrap_or_default();
-            let field = reason
-                .split('`')
-                .nth(1)
-                .map(str::to_string);
+            let field = reason.split('`').nth(1).map(str::to_string);
             err(field, format!("{reason}{location}"))
         })?;
         if preset.schema_version != SCHEMA_VERSION {
             return Err(err(
                 Some("schema_version".into()),
-                format!("version {} is not supported (this build reads version {SCHEMA_VERSION})", preset.schema_version),
+                format!(
+                    "version {} is not supported (this build reads version {SCHEMA_VERSION})",
+                    preset.schema_version
+                ),
             ));
         }
-        preset.voice_config().validate().map_err(|e| err(Some(e.field.to_string()), e.reason))?;
+        preset
+            .voice_config()
+            .validate()
+            .map_err(|e| err(Some(e.field.to_string()), e.reason))?;
         Ok(preset)
     }
 

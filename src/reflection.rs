@@ -16,7 +16,7 @@
 //!
 //! ```
 //! use rosin::reflection::{design_loss, OnePole};
-//! let c = design_loss(0.0068, 500.0, 146.8, 96_000.0);
+//! let c = design_loss(0.0068, 500.0, 146.8, 96_000.0, |_| 1.0);
 //! // Passive: no gain at any frequency.
 //! assert!((0..100).all(|i| c.magnitude(i as f64 * 0.0314) <= 1.0));
 //! ```
@@ -64,8 +64,18 @@ impl OnePole {
 
 /// Constant-Q loss for a segment of round-trip time `round_trip_s`, loop fundamental `f0_hz`,
 /// at sample rate `fs_hz`.
-pub fn design_loss(round_trip_s: f64, q: f64, f0_hz: f64, fs_hz: f64) -> OnePole {
-    let target = |w: f64| (-w * fs_hz * round_trip_s / (2.0 * q)).exp();
+///
+/// `other(w)` is the magnitude of the segment's other filters at `w` rad/sample (the band
+/// limit); the loss is fitted to the constant-Q target divided by it where that stays passive.
+pub fn design_loss(
+    round_trip_s: f64,
+    q: f64,
+    f0_hz: f64,
+    fs_hz: f64,
+    other: impl Fn(f64) -> f64,
+) -> OnePole {
+    let target =
+        |w: f64| ((-w * fs_hz * round_trip_s / (2.0 * q)).exp() / other(w)).min(1.0 - 1e-9);
     let w0 = 2.0 * PI * f0_hz / fs_hz;
     let wa = (LOSS_FIT_LOW * w0).min(0.5 * LOSS_FIT_MAX_RAD);
     let wb = (LOSS_FIT_HIGH * w0).min(LOSS_FIT_MAX_RAD).max(wa * 1.5);
@@ -94,7 +104,13 @@ pub fn design_loss(round_trip_s: f64, q: f64, f0_hz: f64, fs_hz: f64) -> OnePole
 
 /// Round-trip phase delay (s) of a stiff string segment of length `length_m` at `w_rad_s`,
 /// tension `tension_n`, mass `mass_kg_per_m`, bending stiffness `ei_n_m2` \[D\].
-pub fn stiff_phase_delay_s(w_rad_s: f64, length_m: f64, tension_n: f64, mass_kg_per_m: f64, ei_n_m2: f64) -> f64 {
+pub fn stiff_phase_delay_s(
+    w_rad_s: f64,
+    length_m: f64,
+    tension_n: f64,
+    mass_kg_per_m: f64,
+    ei_n_m2: f64,
+) -> f64 {
     // k² = (−T + sqrt(T² + 4·EI·m·ω²))/(2·EI), rationalised so that it is exact for EI → 0:
     // k² = 2·m·ω²/(T + sqrt(T² + 4·EI·m·ω²)).
     let w2 = w_rad_s * w_rad_s;
@@ -129,6 +145,73 @@ pub fn design_dispersion(drop_samples: f64, w0: f64, wd: f64) -> f64 {
         }
     }
     0.5 * (lo + hi)
+}
+
+/// Band limit of every reflection (Hz): a rate-independent smoothing of the reflection
+/// functions, like the Gaussian roll-off `exp(−(f/10 kHz)²)` of `physics.md` §3.3 \[E\]. It
+/// makes the string's response the same at every internal rate, so runs at different rates
+/// converge to the same motion.
+pub const BAND_LIMIT_HZ: f64 = 10_000.0;
+
+/// A critically damped two-pole lowpass, `1/(1 + s/ωc)²` by the bilinear transform with the
+/// cutoff prewarped: its magnitude `1/(1 + (f/fc)²)` (−6 dB at fc) is nearly the same at every
+/// sample rate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BandLimit {
+    /// Gain of each first-order section, K/(1+K).
+    pub g: f64,
+    /// Pole of each section, (1−K)/(1+K).
+    pub p: f64,
+}
+
+impl BandLimit {
+    /// The band limit for cutoff `fc_hz` at `fs_hz` (cutoffs at or above 0.45·fs are capped).
+    pub fn new(fc_hz: f64, fs_hz: f64) -> Self {
+        let k = (PI * fc_hz.min(0.45 * fs_hz) / fs_hz).tan();
+        Self {
+            g: k / (1.0 + k),
+            p: (1.0 - k) / (1.0 + k),
+        }
+    }
+    /// |H(e^{iω})| at `w` rad/sample.
+    pub fn magnitude(&self, w: f64) -> f64 {
+        let (re, im) = self.section(w);
+        re * re + im * im
+    }
+    /// Phase delay (samples) at `w` rad/sample (w > 0).
+    pub fn phase_delay(&self, w: f64) -> f64 {
+        let (re, im) = self.section(w);
+        -2.0 * im.atan2(re) / w
+    }
+    /// Response of one section, `g·(1 + e^{−iω})/(1 − p·e^{−iω})`, as (re, im).
+    fn section(&self, w: f64) -> (f64, f64) {
+        let (c, s) = (w.cos(), w.sin());
+        let (nr, ni) = (self.g * (1.0 + c), -self.g * s);
+        let (dr, di) = (1.0 - self.p * c, self.p * s);
+        let d2 = dr * dr + di * di;
+        ((nr * dr + ni * di) / d2, (ni * dr - nr * di) / d2)
+    }
+}
+
+/// State of a [`BandLimit`].
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct BandLimitState {
+    x1: [f64; 2],
+    y1: [f64; 2],
+}
+
+impl BandLimitState {
+    /// Filters one sample.
+    #[inline]
+    pub fn tick(&mut self, c: &BandLimit, mut x: f64) -> f64 {
+        for s in 0..2 {
+            let y = crate::flush(c.g * (x + self.x1[s]) + c.p * self.y1[s]);
+            self.x1[s] = x;
+            self.y1[s] = y;
+            x = y;
+        }
+        x
+    }
 }
 
 /// State of a one-pole lowpass.

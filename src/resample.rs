@@ -61,7 +61,11 @@ impl Decimator {
             let raw: Vec<f64> = (0..n)
                 .map(|i| {
                     let t = i as f64 - mid;
-                    let sinc = if t == 0.0 { 2.0 * fc } else { (2.0 * PI * fc * t).sin() / (PI * t) };
+                    let sinc = if t == 0.0 {
+                        2.0 * fc
+                    } else {
+                        (2.0 * PI * fc * t).sin() / (PI * t)
+                    };
                     let r = t / mid;
                     sinc * bessel_i0(KAISER_BETA * (1.0 - r * r).max(0.0).sqrt()) / i0b
                 })
@@ -70,7 +74,12 @@ impl Decimator {
             raw.iter().map(|x| (x / sum) as f32).collect()
         };
         let len = taps.len();
-        Self { factor, taps, history: vec![0.0; 2 * len], pos: 0 }
+        Self {
+            factor,
+            taps,
+            history: vec![0.0; 2 * len],
+            pos: 0,
+        }
     }
 
     /// Decimation factor.

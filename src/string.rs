@@ -62,7 +62,7 @@ impl BowedString {
     /// Builds a string for `config` running at `internal_rate_hz`. Allocates.
     pub fn new(config: &VoiceConfig, internal_rate_hz: f64) -> Result<Self, ConfigError> {
         config.validate()?;
-        if !(internal_rate_hz >= MIN_INTERNAL_RATE_HZ && internal_rate_hz <= MAX_INTERNAL_RATE_HZ) {
+        if !(MIN_INTERNAL_RATE_HZ..=MAX_INTERNAL_RATE_HZ).contains(&internal_rate_hz) {
             return Err(ConfigError::new(
                 "internal_rate_hz",
                 format!("{internal_rate_hz} Hz is outside [{MIN_INTERNAL_RATE_HZ}, {MAX_INTERNAL_RATE_HZ}]"),
@@ -73,7 +73,10 @@ impl BowedString {
         let thermal = ThermalContact::new(&thermal_coeffs);
         let s = &config.string;
         let z_e = s.bow_point_impedance_kg_per_s();
-        let controls = Controls { f0_hz: s.f0_hz, ..Controls::default() };
+        let controls = Controls {
+            f0_hz: s.f0_hz,
+            ..Controls::default()
+        };
         let mut string = Self {
             fs: internal_rate_hz,
             string: s.clone(),
@@ -149,7 +152,10 @@ impl BowedString {
         self.stuck = true;
         self.excitation = 0.0;
         self.snap_next = true;
-        let c = Controls { f0_hz: self.string.f0_hz, ..Controls::default() };
+        let c = Controls {
+            f0_hz: self.string.f0_hz,
+            ..Controls::default()
+        };
         self.controls = c;
         self.force.jump(0.0);
         self.velocity.jump(0.0);
@@ -211,8 +217,16 @@ impl BowedString {
             self.stuck = true;
             (0.0, ContactState::Lifted, 0.0)
         };
-        let v_string = if contact == ContactState::Stick { v_bow } else { v_h + friction_force_n / self.load_slope };
-        let v_rel = if contact == ContactState::Stick { 0.0 } else { v_string - v_bow };
+        let v_string = if contact == ContactState::Stick {
+            v_bow
+        } else {
+            v_h + friction_force_n / self.load_slope
+        };
+        let v_rel = if contact == ContactState::Stick {
+            0.0
+        } else {
+            v_string - v_bow
+        };
         let transverse = friction_force_n * self.inv_2z0 + self.excitation;
         let torsional = friction_force_n * self.inv_2zt;
         self.excitation = 0.0;
@@ -225,7 +239,8 @@ impl BowedString {
         );
         let temperature_rise_k = if self.model == FrictionModel::Thermal {
             let heat = (friction_force_n * v_rel).abs();
-            self.thermal.step(&self.thermal_coeffs, heat, v_rel.abs(), force)
+            self.thermal
+                .step(&self.thermal_coeffs, heat, v_rel.abs(), force)
         } else {
             0.0
         };

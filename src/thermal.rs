@@ -41,7 +41,11 @@ pub struct ThermalCoefficients {
 
 impl ThermalCoefficients {
     /// Derives the coefficients for time step `h` (s). Allocates (the calibration table).
-    pub fn new(curve: &FrictionCurve, contact: &ContactConfig, h: f64) -> Result<Self, ConfigError> {
+    pub fn new(
+        curve: &FrictionCurve,
+        contact: &ContactConfig,
+        h: f64,
+    ) -> Result<Self, ConfigError> {
         let layer_capacity = contact.layer_heat_capacity_j_per_m2_k();
         Ok(Self {
             kernel: ConductionKernel::new(h),
@@ -135,7 +139,13 @@ impl ThermalContact {
     /// (m/s, ≥ 0) and bow force `force_n` (N; 0 = bow lifted: no heat, no sweeping, the
     /// contact spot cools by conduction). Returns the new θ (K).
     #[inline]
-    pub fn step(&mut self, coeffs: &ThermalCoefficients, heat_w: f64, sliding_m_per_s: f64, force_n: f64) -> f64 {
+    pub fn step(
+        &mut self,
+        coeffs: &ThermalCoefficients,
+        heat_w: f64,
+        sliding_m_per_s: f64,
+        force_n: f64,
+    ) -> f64 {
         let k = &coeffs.kernel;
         let (u, flux_in) = if force_n > 0.0 {
             self.set_force(coeffs, force_n);

@@ -42,7 +42,7 @@ pub struct Voice {
 impl Voice {
     /// Builds a voice for `config` at `host_rate_hz`. Allocates (delay lines, tables, FIR).
     pub fn new(config: &VoiceConfig, host_rate_hz: f64) -> Result<Self, ConfigError> {
-        if !(host_rate_hz >= MIN_HOST_RATE_HZ && host_rate_hz <= MAX_HOST_RATE_HZ) {
+        if !(MIN_HOST_RATE_HZ..=MAX_HOST_RATE_HZ).contains(&host_rate_hz) {
             return Err(ConfigError::new(
                 "sample_rate_hz",
                 format!("{host_rate_hz} Hz is outside [{MIN_HOST_RATE_HZ}, {MAX_HOST_RATE_HZ}]"),

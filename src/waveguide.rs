@@ -3,8 +3,9 @@
 //!
 //! Four segments, each a round trip from the bow to a termination and back: transverse bridge
 //! side (βL) and finger side ((1−β)L), and the same two for torsional waves, whose delays are
-//! shorter by `c/c_t`. Each segment is a fractional delay, a constant-Q loss filter, (transverse
-//! only) a stiffness dispersion allpass, and the sign inversion of a rigid end.
+//! shorter by `c/c_t`. Each segment is a fractional delay, a band limit
+//! ([`BAND_LIMIT_HZ`]), a constant-Q loss filter, (transverse only) a stiffness dispersion
+//! allpass, and the sign inversion of a rigid end.
 //!
 //! Tuning: the loop (bridge + finger round trips) has phase delay exactly `fs/f0` samples at f0,
 //! filter phase delays included, so the free string sounds at f0 for any β. When β is so small
@@ -18,12 +19,14 @@ use crate::config::{StringConfig, BETA_MAX, F0_MIN_HZ};
 use crate::delay::{DelayLine, MIN_DELAY_SAMPLES};
 use crate::reflection::{
     allpass_phase_delay, design_dispersion, design_loss, stiff_phase_delay_s, AllpassCascade,
-    OnePole, OnePoleState, DISPERSION_FIT_HZ, DISPERSION_STAGES,
+    BandLimit, BandLimitState, OnePole, OnePoleState, BAND_LIMIT_HZ, DISPERSION_FIT_HZ,
+    DISPERSION_STAGES,
 };
 use std::f64::consts::PI;
 
-/// Room (samples) kept for the bridge segment's filter delays when β is clamped.
-pub const BRIDGE_FILTER_ALLOWANCE_SAMPLES: f64 = 2.0;
+/// Room (samples) kept for the bridge segment's loss-filter delay when β is clamped (the
+/// band-limit delay is added to it).
+pub const BRIDGE_FILTER_ALLOWANCE_SAMPLES: f64 = 1.0;
 /// Extra delay-line room (samples) beyond the longest nominal delay.
 const CAPACITY_MARGIN_SAMPLES: f64 = 64.0;
 
@@ -36,6 +39,7 @@ pub struct Segment {
     loss_state: OnePoleState,
     dispersion_coeff: f64,
     dispersion: AllpassCascade,
+    band: BandLimitState,
     filter_delay_samples: f64,
 }
 
@@ -48,15 +52,17 @@ impl Segment {
             loss_state: OnePoleState::default(),
             dispersion_coeff: 0.0,
             dispersion: AllpassCascade::default(),
+            band: BandLimitState::default(),
             filter_delay_samples: 0.0,
         }
     }
 
     /// The wave arriving back at the bow from this segment.
     #[inline]
-    fn reflect(&mut self) -> f64 {
+    fn reflect(&mut self, band: &BandLimit) -> f64 {
         let x = self.line.read(self.delay_samples);
-        let y = self.loss_state.tick(&self.loss, x);
+        let y = self.band.tick(band, x);
+        let y = self.loss_state.tick(&self.loss, y);
         let y = if self.dispersion_coeff != 0.0 {
             self.dispersion.tick(self.dispersion_coeff, y)
         } else {
@@ -74,6 +80,7 @@ impl Segment {
         self.line.clear();
         self.loss_state = OnePoleState::default();
         self.dispersion = AllpassCascade::default();
+        self.band = BandLimitState::default();
     }
 
     /// Loss filter coefficients.
@@ -129,11 +136,13 @@ pub struct Waveguide {
     q_torsional: f64,
     torsion_ratio: f64,
     torsion: bool,
+    band: BandLimit,
     bridge: Segment,
     finger: Segment,
     tors_bridge: Segment,
     tors_finger: Segment,
     beta_effective: f64,
+    min_bridge_samples: f64,
 }
 
 impl Waveguide {
@@ -152,11 +161,17 @@ impl Waveguide {
             q_torsional: string.q_torsional,
             torsion_ratio: ratio,
             torsion: string.torsion,
+            band: BandLimit::new(BAND_LIMIT_HZ, fs),
             bridge: Segment::new(longest * BETA_MAX),
             finger: Segment::new(longest),
-            tors_bridge: Segment::new(if string.torsion { longest * BETA_MAX * ratio } else { 0.0 }),
+            tors_bridge: Segment::new(if string.torsion {
+                longest * BETA_MAX * ratio
+            } else {
+                0.0
+            }),
             tors_finger: Segment::new(if string.torsion { longest * ratio } else { 0.0 }),
             beta_effective: 0.1,
+            min_bridge_samples: MIN_DELAY_SAMPLES,
         };
         wg.design(string.f0_hz, 0.1);
         wg
@@ -171,13 +186,22 @@ impl Waveguide {
         let stopped_length = self.wave_speed / (2.0 * f0_hz);
         let fit_hz = DISPERSION_FIT_HZ.min(fs / 8.0);
         let wd = 2.0 * PI * fit_hz / fs;
+        self.min_bridge_samples =
+            MIN_DELAY_SAMPLES + BRIDGE_FILTER_ALLOWANCE_SAMPLES + self.band.phase_delay(w0);
         let beta = self.feasible_beta(beta, loop_samples);
         for (seg, fraction) in [(&mut self.bridge, beta), (&mut self.finger, 1.0 - beta)] {
             let total = fraction * loop_samples;
-            seg.loss = design_loss(total / fs, self.q, f0_hz, fs);
+            let band = self.band;
+            seg.loss = design_loss(total / fs, self.q, f0_hz, fs, |w| band.magnitude(w));
             let length = fraction * stopped_length;
             let p = |w: f64| {
-                stiff_phase_delay_s(w * fs, length, self.tension_n, self.mass_kg_per_m, self.ei_n_m2) * fs
+                stiff_phase_delay_s(
+                    w * fs,
+                    length,
+                    self.tension_n,
+                    self.mass_kg_per_m,
+                    self.ei_n_m2,
+                ) * fs
             };
             let mut a = if self.ei_n_m2 > 0.0 && wd > 1.5 * w0 {
                 design_dispersion(p(w0) - p(wd), w0, wd)
@@ -186,19 +210,30 @@ impl Waveguide {
             };
             let loss_delay = seg.loss.phase_delay(w0);
             let stages = DISPERSION_STAGES as f64;
-            if total - loss_delay - stages * allpass_phase_delay(a, w0) < MIN_DELAY_SAMPLES {
+            let fixed_delay = loss_delay + self.band.phase_delay(w0);
+            if total - fixed_delay - stages * allpass_phase_delay(a, w0) < MIN_DELAY_SAMPLES {
                 a = 0.0; // too short for its dispersion: degrade to a dispersionless segment
             }
             seg.dispersion_coeff = a;
-            seg.filter_delay_samples =
-                loss_delay + if a != 0.0 { stages * allpass_phase_delay(a, w0) } else { 0.0 };
+            seg.filter_delay_samples = loss_delay
+                + self.band.phase_delay(w0)
+                + if a != 0.0 {
+                    stages * allpass_phase_delay(a, w0)
+                } else {
+                    0.0
+                };
         }
         if self.torsion {
             let ft = f0_hz / self.torsion_ratio;
-            for (seg, fraction) in [(&mut self.tors_bridge, beta), (&mut self.tors_finger, 1.0 - beta)] {
+            for (seg, fraction) in [
+                (&mut self.tors_bridge, beta),
+                (&mut self.tors_finger, 1.0 - beta),
+            ] {
                 let total = fraction * loop_samples * self.torsion_ratio;
-                seg.loss = design_loss(total / fs, self.q_torsional, ft, fs);
-                seg.filter_delay_samples = seg.loss.phase_delay(2.0 * PI * ft / fs);
+                let band = self.band;
+                seg.loss = design_loss(total / fs, self.q_torsional, ft, fs, |w| band.magnitude(w));
+                let wt = 2.0 * PI * ft / fs;
+                seg.filter_delay_samples = seg.loss.phase_delay(wt) + band.phase_delay(wt);
             }
         }
         self.set_delays(f0_hz, beta);
@@ -206,8 +241,8 @@ impl Waveguide {
 
     /// Smallest β whose bridge segment fits its filters (see the module docs).
     fn feasible_beta(&self, beta: f64, loop_samples: f64) -> f64 {
-        let _ = self;
-        beta.max((MIN_DELAY_SAMPLES + BRIDGE_FILTER_ALLOWANCE_SAMPLES) / loop_samples).min(BETA_MAX)
+        beta.max(self.min_bridge_samples / loop_samples)
+            .min(BETA_MAX)
     }
 
     /// Sets the delay lengths for `f0_hz` and `beta` using the current filters (cheap: call per
@@ -222,8 +257,10 @@ impl Waveguide {
         self.bridge.set_total_delay(bridge_total);
         self.finger.set_total_delay(finger_total);
         if self.torsion {
-            self.tors_bridge.set_total_delay(bridge_total * self.torsion_ratio);
-            self.tors_finger.set_total_delay(finger_total * self.torsion_ratio);
+            self.tors_bridge
+                .set_total_delay(bridge_total * self.torsion_ratio);
+            self.tors_finger
+                .set_total_delay(finger_total * self.torsion_ratio);
         }
     }
 
@@ -236,13 +273,16 @@ impl Waveguide {
     #[inline]
     pub fn incoming(&mut self) -> Incoming {
         let (w_in_bridge, w_in_finger) = if self.torsion {
-            (self.tors_bridge.reflect(), self.tors_finger.reflect())
+            (
+                self.tors_bridge.reflect(&self.band),
+                self.tors_finger.reflect(&self.band),
+            )
         } else {
             (0.0, 0.0)
         };
         Incoming {
-            v_in_bridge: self.bridge.reflect(),
-            v_in_finger: self.finger.reflect(),
+            v_in_bridge: self.bridge.reflect(&self.band),
+            v_in_finger: self.finger.reflect(&self.band),
             w_in_bridge,
             w_in_finger,
         }
@@ -250,7 +290,13 @@ impl Waveguide {
 
     /// Writes the outgoing waves of this sample: `v_out_*` transverse, `w_out_*` torsional.
     #[inline]
-    pub fn push(&mut self, v_out_bridge: f64, v_out_finger: f64, w_out_bridge: f64, w_out_finger: f64) {
+    pub fn push(
+        &mut self,
+        v_out_bridge: f64,
+        v_out_finger: f64,
+        w_out_bridge: f64,
+        w_out_finger: f64,
+    ) {
         self.bridge.line.push(v_out_bridge);
         self.finger.line.push(v_out_finger);
         if self.torsion {
@@ -261,14 +307,24 @@ impl Waveguide {
 
     /// Silences the string (keeps the design).
     pub fn clear(&mut self) {
-        for s in [&mut self.bridge, &mut self.finger, &mut self.tors_bridge, &mut self.tors_finger] {
+        for s in [
+            &mut self.bridge,
+            &mut self.finger,
+            &mut self.tors_bridge,
+            &mut self.tors_finger,
+        ] {
             s.clear();
         }
     }
 
     /// The segments: transverse bridge, transverse finger, torsional bridge, torsional finger.
     pub fn segments(&self) -> [&Segment; 4] {
-        [&self.bridge, &self.finger, &self.tors_bridge, &self.tors_finger]
+        [
+            &self.bridge,
+            &self.finger,
+            &self.tors_bridge,
+            &self.tors_finger,
+        ]
     }
 
     /// Whether torsional waves are simulated.

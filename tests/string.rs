@@ -1,0 +1,189 @@
+//! The string alone (bow lifted): tuning across rates, constant-Q decay, passive reflection
+//! filters, stiffness dispersion (physics.md §3.3–3.4, §4).
+
+mod common;
+
+use common::{cents, dtft_magnitude, peak_frequency};
+use rosin::reflection::design_loss;
+use rosin::{BowedString, Controls, Voice, VoiceConfig};
+use std::f64::consts::PI;
+
+/// A plucked (impulse-excited), unbowed string at the host rate.
+fn pluck_voice(host_rate: f64, f0_hz: f64, beta: f64, seconds: f64) -> Vec<f64> {
+    let mut v = Voice::new(&VoiceConfig::default(), host_rate).unwrap();
+    v.set_controls(&Controls {
+        f0_hz,
+        beta,
+        ..Controls::default()
+    });
+    v.excite(0.01);
+    let mut out = vec![0.0f32; (seconds * host_rate) as usize];
+    v.process(&mut out);
+    out.iter().map(|&x| x as f64).collect()
+}
+
+#[test]
+fn tuning_within_3_cents_across_rates_and_pitches() {
+    let mut worst: f64 = 0.0;
+    for &rate in &[44_100.0, 48_000.0, 96_000.0, 192_000.0] {
+        for &f0 in &[65.4, 146.8, 220.0, 440.0, 880.0, 1300.0] {
+            for &beta in &[0.06, 0.13] {
+                let x = pluck_voice(rate, f0, beta, 1.0);
+                let skip = (0.05 * rate) as usize;
+                let f = peak_frequency(&x[skip..], rate, f0, 0.03 * f0);
+                let c = cents(f, f0);
+                worst = worst.max(c.abs());
+                assert!(
+                    c.abs() < 3.0,
+                    "{rate} Hz host, f0 {f0} Hz, beta {beta}: measured {f:.3} Hz ({c:+.2} cents)"
+                );
+            }
+        }
+    }
+    eprintln!("worst tuning error {worst:.3} cents");
+}
+
+#[test]
+fn tuning_holds_at_the_extremes_of_f0_and_beta() {
+    for &(f0, beta) in &[(30.0, 0.02), (30.0, 0.45), (2000.0, 0.02), (2000.0, 0.3)] {
+        let rate = 48_000.0;
+        let x = pluck_voice(rate, f0, beta, 2.0);
+        let f = peak_frequency(&x[4800..], rate, f0, 0.03 * f0);
+        assert!(cents(f, f0).abs() < 3.0, "f0 {f0} beta {beta}: {f:.3} Hz");
+    }
+}
+
+/// Amplitude of partial `n` in two windows → its decay rate → its Q.
+fn measured_q(x: &[f64], fs: f64, f_n: f64, t1: f64, t2: f64, len: f64) -> f64 {
+    let w = (len * fs) as usize;
+    let a1 = dtft_magnitude(&x[(t1 * fs) as usize..][..w], fs, f_n);
+    let a2 = dtft_magnitude(&x[(t2 * fs) as usize..][..w], fs, f_n);
+    let sigma = (a1 / a2).ln() / (t2 - t1);
+    PI * f_n / sigma
+}
+
+#[test]
+fn transverse_damping_is_approximately_constant_q() {
+    let fs = 48_000.0;
+    let (f0, beta) = (146.8, 0.13);
+    let x = pluck_voice(fs, f0, beta, 3.0);
+    let q_set = VoiceConfig::default().string.q_transverse;
+    for n in 1..=12 {
+        // Partials are slightly sharp from stiffness: find each one.
+        let f_n = peak_frequency(&x[4800..], fs, n as f64 * f0, 0.01 * n as f64 * f0 + 1.0);
+        let q = measured_q(&x, fs, f_n, 0.2, 1.7, 0.8);
+        eprintln!("partial {n}: {f_n:.2} Hz, Q = {q:.0}");
+        assert!(
+            q > 0.6 * q_set && q < 1.7 * q_set,
+            "partial {n}: Q {q:.0} vs set {q_set}"
+        );
+    }
+}
+
+#[test]
+fn loss_filters_are_passive() {
+    for &fs in &[44_100.0, 96_000.0, 384_000.0] {
+        for &f0 in &[30.0, 146.8, 2000.0] {
+            for &frac in &[0.005, 0.1, 0.5, 0.995] {
+                for &q in &[5.0, 45.0, 500.0, 1e5] {
+                    let c = design_loss(frac / f0, q, f0, fs, |_| 1.0);
+                    for i in 0..=1000 {
+                        let w = PI * i as f64 / 1000.0;
+                        assert!(
+                            c.magnitude(w) <= 1.0,
+                            "gain {} at {w} (fs {fs}, f0 {f0}, frac {frac}, q {q})",
+                            c.magnitude(w)
+                        );
+                    }
+                    assert!(c.p >= 0.0 && c.p < 1.0);
+                }
+            }
+        }
+    }
+    // The filters the waveguide actually designs, including the dispersion allpasses.
+    let mut s = BowedString::new(&VoiceConfig::default(), 96_000.0).unwrap();
+    for &(f0, beta) in &[(65.0, 0.02), (146.8, 0.1), (1000.0, 0.3), (2000.0, 0.49)] {
+        s.set_controls(&Controls {
+            f0_hz: f0,
+            beta,
+            ..Controls::default()
+        });
+        s.tick();
+        for seg in s.waveguide().segments() {
+            let l = seg.loss();
+            assert!((0..=500).all(|i| l.magnitude(PI * i as f64 / 500.0) <= 1.0));
+            assert!(seg.dispersion_coeff().abs() < 1.0);
+        }
+        s.reset();
+    }
+}
+
+#[test]
+fn bending_stiffness_makes_upper_partials_sharp() {
+    // Inharmonicity B = π²·EI/(T·L²) ≈ 5.6e-5: partial n sharp by ≈ 1731·(n²−1)·B/2 cents.
+    let fs = 96_000.0;
+    let f0 = 146.8;
+    let x = pluck_voice(fs, f0, 0.13, 1.5);
+    let s = VoiceConfig::default().string;
+    let b = PI * PI * s.bending_stiffness_n_m2 / (s.tension_n() * s.length_m * s.length_m);
+    let f1 = peak_frequency(&x[9600..], fs, f0, 2.0);
+    for &n in &[8usize, 12] {
+        let f_n = peak_frequency(&x[9600..], fs, n as f64 * f1, 0.01 * n as f64 * f1);
+        let measured = cents(f_n, n as f64 * f1);
+        let theory = 1200.0 * ((1.0 + b * (n * n) as f64) / (1.0 + b)).sqrt().log2();
+        eprintln!("partial {n}: {measured:+.2} cents (stiff-string theory {theory:+.2})");
+        assert!(
+            measured > 0.5 * theory && measured < 1.5 * theory,
+            "partial {n}: {measured:+.2} vs {theory:+.2} cents"
+        );
+    }
+    // Without stiffness the partials are harmonic.
+    let mut config = VoiceConfig::default();
+    config.string.bending_stiffness_n_m2 = 0.0;
+    let mut v = Voice::new(&config, fs).unwrap();
+    v.set_controls(&Controls {
+        f0_hz: f0,
+        beta: 0.13,
+        ..Controls::default()
+    });
+    v.excite(0.01);
+    let mut out = vec![0.0f32; (1.5 * fs) as usize];
+    v.process(&mut out);
+    let y: Vec<f64> = out.iter().map(|&x| x as f64).collect();
+    let f1 = peak_frequency(&y[9600..], fs, f0, 2.0);
+    let f12 = peak_frequency(&y[9600..], fs, 12.0 * f1, 0.01 * 12.0 * f1);
+    assert!(
+        cents(f12, 12.0 * f1).abs() < 1.0,
+        "EI = 0 gives {:+.2} cents",
+        cents(f12, 12.0 * f1)
+    );
+}
+
+#[test]
+fn energy_decays_after_the_bow_lifts() {
+    let fs = 48_000.0;
+    let mut v = Voice::new(&VoiceConfig::default(), fs).unwrap();
+    let bowed = common::bowed(0.3, 0.1);
+    v.set_controls(&bowed);
+    let mut out = vec![0.0f32; 24_000];
+    v.process(&mut out);
+    v.set_controls(&Controls {
+        bow_on: false,
+        ..bowed
+    });
+    let mut last = f64::INFINITY;
+    for window in 0..10 {
+        v.process(&mut out[..4_800]);
+        let rms = (out[..4_800]
+            .iter()
+            .map(|&x| (x as f64).powi(2))
+            .sum::<f64>()
+            / 4_800.0)
+            .sqrt();
+        assert!(
+            rms < last,
+            "window {window}: rms {rms} did not fall below {last}"
+        );
+        last = rms;
+    }
+}
