@@ -31,12 +31,14 @@ pub mod config;
 pub mod controls;
 pub mod delay;
 pub mod error;
+pub mod expression;
 pub mod friction_curve;
 pub mod kernel;
 #[cfg(feature = "presets")]
 pub mod preset;
 pub mod reflection;
 pub mod resample;
+pub mod research;
 pub mod string;
 pub mod thermal;
 pub mod voice;

@@ -1,0 +1,12 @@
+//! `rosin schelleng` (in progress).
+
+use crate::CliError;
+
+/// Arguments of `rosin schelleng`.
+#[derive(clap::Args, Debug)]
+pub struct Args {}
+
+/// Runs the subcommand.
+pub fn run(_args: Args) -> Result<(), CliError> {
+    Err(CliError::other("not yet available"))
+}

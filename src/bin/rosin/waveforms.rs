@@ -1,0 +1,12 @@
+//! `rosin waveforms` (in progress).
+
+use crate::CliError;
+
+/// Arguments of `rosin waveforms`.
+#[derive(clap::Args, Debug)]
+pub struct Args {}
+
+/// Runs the subcommand.
+pub fn run(_args: Args) -> Result<(), CliError> {
+    Err(CliError::other("not yet available"))
+}

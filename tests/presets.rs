@@ -1,0 +1,93 @@
+//! Presets: the shipped cello D equals the engine defaults; malformed files are refused with the
+//! file, the field and the reason.
+
+use rosin::preset::{Preset, SCHEMA_VERSION};
+use rosin::VoiceConfig;
+use std::path::Path;
+
+fn presets_dir() -> &'static Path {
+    Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/presets"))
+}
+
+#[test]
+fn shipped_presets_load_and_the_cello_d_is_the_default() {
+    let mut count = 0;
+    for entry in std::fs::read_dir(presets_dir()).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            let p = Preset::load(&path).unwrap_or_else(|e| panic!("{e}"));
+            assert_eq!(p.schema_version, SCHEMA_VERSION);
+            rosin::Voice::new(&p.voice_config(), 48_000.0).unwrap();
+            count += 1;
+        }
+    }
+    assert!(count >= 1);
+    let cello = Preset::load(&presets_dir().join("cello-d.toml")).unwrap();
+    let d = VoiceConfig::default();
+    assert_eq!(cello.string, d.string);
+    assert_eq!(cello.bow.curve, d.curve);
+    assert_eq!(cello.bow.contact, d.contact);
+}
+
+#[test]
+fn round_trip_through_toml() {
+    let p = Preset::default();
+    let text = p.to_toml_string();
+    assert_eq!(
+        Preset::from_toml_str(&text, Path::new("x.toml")).unwrap(),
+        p
+    );
+}
+
+fn error_of(text: &str) -> String {
+    Preset::from_toml_str(text, Path::new("presets/bad.toml"))
+        .unwrap_err()
+        .to_string()
+}
+
+#[test]
+fn malformed_presets_name_file_field_and_reason() {
+    let e = error_of("schema_version = 1\nname = \"x\"\n[string]\nimpedance_kg_per_s = -0.5\n");
+    assert!(
+        e.contains("presets/bad.toml")
+            && e.contains("string.impedance_kg_per_s")
+            && e.contains("-0.5"),
+        "{e}"
+    );
+
+    let e = error_of("schema_version = 1\nname = \"x\"\n[string]\nq_transverse = nan\n");
+    assert!(
+        e.contains("string.q_transverse") && e.contains("finite"),
+        "{e}"
+    );
+
+    let e = error_of("schema_version = 1\nname = \"x\"\n[string]\nf0_hz = \"high\"\n");
+    assert!(
+        e.contains("presets/bad.toml") && e.contains("line 4"),
+        "{e}"
+    );
+
+    let e = error_of("schema_version = 1\nname = \"x\"\n[string]\nlenght_m = 0.7\n");
+    assert!(e.contains("lenght_m"), "{e}");
+
+    let e = error_of("schema_version = 7\nname = \"x\"\n");
+    assert!(e.contains("schema_version") && e.contains('7'), "{e}");
+
+    let e = error_of("name = \"x\"\n");
+    assert!(e.contains("schema_version"), "{e}");
+
+    let e =
+        error_of("schema_version = 1\nname = \"x\"\n[bow.contact]\ncontact_radius_at_1n_m = 0.5\n");
+    assert!(e.contains("bow.contact.contact_radius_at_1n_m"), "{e}");
+
+    let e = error_of("this is not toml");
+    assert!(e.contains("presets/bad.toml"), "{e}");
+
+    let e = Preset::load(Path::new("/nonexistent/x.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("/nonexistent/x.toml") && e.contains("cannot read"),
+        "{e}"
+    );
+}
