@@ -1,1 +1,132 @@
-fn main() {}
+//! Cost of the engine per voice-sample at a 48 kHz host rate (`design.md`: benchmarks are
+//! criterion benchmarks, not timed assertions).
+//!
+//! Each benchmark renders one host block of [`BLOCK`] samples of a sounding bowed note (the
+//! paper's operating point on the cello D string, after [`WARM_UP_S`] of bowing) with each
+//! friction model at its default quality; the throughput is set to the block length, so
+//! criterion reports the time per host sample of one voice (internal oversampling and
+//! decimation included).
+//!
+//! - `steady/<model>`: fixed controls.
+//! - `glide/<model>`: f0 changes every block (a portamento over an octave and back), which
+//!   exercises the per-sample delay updates and the periodic filter redesigns.
+//!
+//! Run with `cargo bench --bench voice` (add `-- --quick` for a short run). Criterion prints the
+//! time per block and the throughput in elements per second; the time per voice-sample is
+//! `1e9 / thrpt` ns (the block time divided by 64).
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use rosin::{Controls, FrictionModel, Voice, VoiceConfig};
+use std::hint::black_box;
+use std::time::Duration;
+
+/// Host rate (Hz).
+const HOST_RATE_HZ: f64 = 48_000.0;
+/// Host block length (samples).
+const BLOCK: usize = 64;
+/// Bowing before measurement, so the note is in its steady (Helmholtz) motion (s).
+const WARM_UP_S: f64 = 0.5;
+/// Open-string pitch of the glide (Hz): the cello D.
+const GLIDE_LOW_HZ: f64 = 146.8;
+/// Duration of the glide up one octave, and of the way back (s).
+const GLIDE_HALF_PERIOD_S: f64 = 1.0;
+
+/// The paper's operating point: F = 0.3 N, v = 0.05 m/s, β = 0.1, f0 = 146.8 Hz.
+fn note() -> Controls {
+    Controls {
+        bow_force_n: 0.3,
+        bow_velocity_m_per_s: 0.05,
+        beta: 0.1,
+        f0_hz: GLIDE_LOW_HZ,
+        bow_on: true,
+    }
+}
+
+/// A voice of `model` at its default quality, bowed for [`WARM_UP_S`].
+fn sounding_voice(model: FrictionModel) -> Voice {
+    let config = VoiceConfig {
+        model,
+        ..VoiceConfig::default()
+    };
+    let mut voice = Voice::new(&config, HOST_RATE_HZ).expect("default config is valid");
+    voice.set_controls(&note());
+    let mut warm_up = vec![0.0f32; (WARM_UP_S * HOST_RATE_HZ) as usize];
+    voice.process(&mut warm_up);
+    assert!(
+        warm_up.iter().any(|x| x.abs() > 1e-2),
+        "{}: the note does not sound",
+        model.name()
+    );
+    voice
+}
+
+/// f0 (Hz) of the glide at host block `block`: up one octave and back, linear in pitch.
+fn glide_f0_hz(block: u64) -> f64 {
+    let blocks_per_half = (GLIDE_HALF_PERIOD_S * HOST_RATE_HZ / BLOCK as f64) as u64;
+    let phase = block % (2 * blocks_per_half);
+    let up = if phase < blocks_per_half {
+        phase
+    } else {
+        2 * blocks_per_half - phase
+    };
+    GLIDE_LOW_HZ * (up as f64 / blocks_per_half as f64).exp2()
+}
+
+fn steady(c: &mut Criterion) {
+    let mut group = c.benchmark_group("steady");
+    group.throughput(Throughput::Elements(BLOCK as u64));
+    for model in FrictionModel::ALL {
+        let mut voice = sounding_voice(model);
+        let mut out = [0.0f32; BLOCK];
+        group.bench_function(BenchmarkId::from_parameter(model.name()), |b| {
+            b.iter(|| {
+                voice.process(black_box(&mut out));
+                black_box(&out);
+            })
+        });
+        assert_eq!(
+            voice.fault_count(),
+            0,
+            "{}: the voice blew up",
+            model.name()
+        );
+    }
+    group.finish();
+}
+
+fn glide(c: &mut Criterion) {
+    let mut group = c.benchmark_group("glide");
+    group.throughput(Throughput::Elements(BLOCK as u64));
+    for model in FrictionModel::ALL {
+        let mut voice = sounding_voice(model);
+        let mut out = [0.0f32; BLOCK];
+        let mut block = 0u64;
+        group.bench_function(BenchmarkId::from_parameter(model.name()), |b| {
+            b.iter(|| {
+                block += 1;
+                voice.set_controls(&Controls {
+                    f0_hz: glide_f0_hz(block),
+                    ..note()
+                });
+                voice.process(black_box(&mut out));
+                black_box(&out);
+            })
+        });
+        assert_eq!(
+            voice.fault_count(),
+            0,
+            "{}: the voice blew up",
+            model.name()
+        );
+    }
+    group.finish();
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default()
+        .warm_up_time(Duration::from_secs(1))
+        .measurement_time(Duration::from_secs(3));
+    targets = steady, glide
+}
+criterion_main!(benches);

@@ -45,6 +45,24 @@ pub fn steady_temperature_rise_k(curve: &FrictionCurve, contact: &ContactConfig,
     curve.mu(v) * force * v / (convection + conduction)
 }
 
+/// Checks that θ(v) is strictly increasing on a fine log grid from 1e-8 m/s to the top of the
+/// table, so that μ(θ) is single-valued.
+pub fn check_monotonic(curve: &FrictionCurve, contact: &ContactConfig) -> Result<(), ConfigError> {
+    let mut last = 0.0;
+    for i in 0..=2000 {
+        let v = 1e-8 * (TABLE_TOP_SPEED_M_PER_S / 1e-8).powf(i as f64 / 2000.0);
+        let t = steady_temperature_rise_k(curve, contact, v);
+        if !(t > last) {
+            return Err(ConfigError::new(
+                "bow.contact",
+                format!("steady contact temperature is not increasing with speed near {v:.3e} m/s; μ(θ) would be ambiguous"),
+            ));
+        }
+        last = t;
+    }
+    Ok(())
+}
+
 /// The μ(θ) table of the thermal model, uniformly spaced in θ from 0 K.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ThermalCalibration {
@@ -58,20 +76,8 @@ impl ThermalCalibration {
     ///
     /// Allocates. Fails if θ(v) is not strictly increasing for these parameters.
     pub fn compute(curve: &FrictionCurve, contact: &ContactConfig) -> Result<Self, ConfigError> {
+        check_monotonic(curve, contact)?;
         let theta = |v: f64| steady_temperature_rise_k(curve, contact, v);
-        // Monotonicity check on a fine log grid, 1e-8 .. TABLE_TOP.
-        let mut last = 0.0;
-        for i in 0..=2000 {
-            let v = 1e-8 * (TABLE_TOP_SPEED_M_PER_S / 1e-8).powf(i as f64 / 2000.0);
-            let t = theta(v);
-            if !(t > last) {
-                return Err(ConfigError::new(
-                    "bow.contact",
-                    format!("steady contact temperature is not increasing with speed near {v:.3e} m/s; μ(θ) would be ambiguous"),
-                ));
-            }
-            last = t;
-        }
         let theta_top = theta(TABLE_TOP_SPEED_M_PER_S);
         let step_k = theta_top / (TABLE_LEN - 1) as f64;
         let mut mu = Vec::with_capacity(TABLE_LEN);

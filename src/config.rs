@@ -282,7 +282,8 @@ impl Quality {
     /// The default quality of each model, shown to have converged by `tests/convergence.rs`.
     pub fn default_for(model: FrictionModel) -> Self {
         match model {
-            FrictionModel::Thermal => Quality::Normal,
+            // W03 ran the thermal model at h ≈ 20 µs and the friction curve at ≈ 5 µs (§3.7).
+            FrictionModel::Thermal => Quality::Draft,
             FrictionModel::Curve => Quality::High,
         }
     }
@@ -324,6 +325,7 @@ impl VoiceConfig {
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.string.validate()?;
         self.curve.validate()?;
-        self.contact.validate()
+        self.contact.validate()?;
+        crate::calibration::check_monotonic(&self.curve, &self.contact)
     }
 }

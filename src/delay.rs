@@ -16,6 +16,22 @@
 /// sample old, so the read never needs the sample being computed.
 pub const MIN_DELAY_SAMPLES: f64 = 2.0;
 
+/// A precomputed fractional read position: the age of the newest tap and four Lagrange weights.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tap {
+    newest: usize,
+    h: [f64; 4],
+}
+
+impl Default for Tap {
+    fn default() -> Self {
+        Self {
+            newest: 1,
+            h: [0.0, 1.0, 0.0, 0.0],
+        }
+    }
+}
+
 /// A ring buffer of past samples.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DelayLine {
@@ -57,23 +73,37 @@ impl DelayLine {
     /// `[MIN_DELAY_SAMPLES, max_delay]`.
     #[inline]
     pub fn read(&self, delay: f64) -> f64 {
+        self.read_tap(&self.tap(delay))
+    }
+
+    /// Precomputes the interpolator for `delay` (clamped as in [`DelayLine::read`]).
+    #[inline]
+    pub fn tap(&self, delay: f64) -> Tap {
         let delay = delay.clamp(MIN_DELAY_SAMPLES, self.max_delay());
         let i = delay as usize;
         let a = delay - i as f64;
-        let m = self.mask;
-        let base = self.write.wrapping_sub(i);
-        let x_m1 = self.buf[base.wrapping_add(1) & m] as f64; // delay i − 1
-        let x_0 = self.buf[base & m] as f64; // delay i
-        let x_1 = self.buf[base.wrapping_sub(1) & m] as f64; // delay i + 1
-        let x_2 = self.buf[base.wrapping_sub(2) & m] as f64; // delay i + 2
         let am1 = a - 1.0;
         let am2 = a - 2.0;
         let ap1 = a + 1.0;
-        let h_m1 = -a * am1 * am2 / 6.0;
-        let h_0 = ap1 * am1 * am2 * 0.5;
-        let h_1 = -ap1 * a * am2 * 0.5;
-        let h_2 = ap1 * a * am1 / 6.0;
-        h_m1 * x_m1 + h_0 * x_0 + h_1 * x_1 + h_2 * x_2
+        // Third-order Lagrange weights for the taps at delays i−1, i, i+1, i+2.
+        Tap {
+            newest: i - 1,
+            h: [
+                -a * am1 * am2 / 6.0,
+                ap1 * am1 * am2 * 0.5,
+                -ap1 * a * am2 * 0.5,
+                ap1 * a * am1 / 6.0,
+            ],
+        }
+    }
+
+    /// Reads through a precomputed interpolator.
+    #[inline(always)]
+    pub fn read_tap(&self, tap: &Tap) -> f64 {
+        let m = self.mask;
+        let base = self.write.wrapping_sub(tap.newest);
+        let x = |k: usize| self.buf[base.wrapping_sub(k) & m] as f64;
+        tap.h[0] * x(0) + tap.h[1] * x(1) + tap.h[2] * x(2) + tap.h[3] * x(3)
     }
 
     /// Adds `x` to the sample pushed `age` steps ago (1 = the last push); used to excite the

@@ -82,10 +82,20 @@ impl ConductionKernel {
     /// Per-step decay `E_j` and input gain `b_j` at renewal rate `gamma` (1/s).
     #[inline]
     pub fn coefficients(&self, gamma: f64, decay: &mut [f64; MODES], gain: &mut [f64; MODES]) {
+        if gamma == 0.0 && self.decay0[0] != 0.0 {
+            *decay = self.decay0;
+            *gain = self.gain0;
+            return;
+        }
         let eg = (-gamma * self.h).exp();
         for j in 0..MODES {
             let rate_h = (self.xi[j] + gamma) * self.h;
-            let e = (-self.xi[j] * self.h).exp() * eg;
+            // decay0 is filled once by `new`; before that, compute from scratch.
+            let e = if self.decay0[0] != 0.0 {
+                self.decay0[j] * eg
+            } else {
+                (-rate_h).exp()
+            };
             decay[j] = e;
             gain[j] = (1.0 - e) / rate_h;
         }
@@ -136,7 +146,7 @@ pub struct ModeBank {
 impl ModeBank {
     /// History part of the flux (per unit effusivity) before this step's input:
     /// `Σ w_j·E_j·s_j[n−1]`.
-    #[inline]
+    #[inline(always)]
     pub fn history(&self, k: &ConductionKernel, decay: &[f64; MODES]) -> f64 {
         let mut acc = 0.0;
         for j in 0..MODES {
@@ -146,7 +156,7 @@ impl ModeBank {
     }
 
     /// Instantaneous gain G = Σ w_j·b_j + c_inst: flux per unit of this step's input x[n].
-    #[inline]
+    #[inline(always)]
     pub fn gain(k: &ConductionKernel, gain: &[f64; MODES]) -> f64 {
         let mut acc = k.c_inst;
         for j in 0..MODES {
@@ -156,11 +166,16 @@ impl ModeBank {
     }
 
     /// Commits this step's input `x` (K).
-    #[inline]
+    #[inline(always)]
     pub fn commit(&mut self, decay: &[f64; MODES], gain: &[f64; MODES], x: f64) {
         for j in 0..MODES {
-            self.s[j] = crate::flush(decay[j] * self.s[j] + gain[j] * x);
+            self.s[j] = decay[j] * self.s[j] + gain[j] * x;
         }
+    }
+
+    /// Flushes tiny states to zero (call at least every 64 samples).
+    pub fn flush_states(&mut self) {
+        self.s = self.s.map(crate::flush);
     }
 
     /// Clears the memory.

@@ -202,15 +202,21 @@ pub struct BandLimitState {
 
 impl BandLimitState {
     /// Filters one sample.
-    #[inline]
+    #[inline(always)]
     pub fn tick(&mut self, c: &BandLimit, mut x: f64) -> f64 {
         for s in 0..2 {
-            let y = crate::flush(c.g * (x + self.x1[s]) + c.p * self.y1[s]);
+            let y = c.g * (x + self.x1[s]) + c.p * self.y1[s];
             self.x1[s] = x;
             self.y1[s] = y;
             x = y;
         }
         x
+    }
+
+    /// Flushes tiny states to zero (call at least every 64 samples).
+    pub fn flush_states(&mut self) {
+        self.x1 = self.x1.map(crate::flush);
+        self.y1 = self.y1.map(crate::flush);
     }
 }
 
@@ -222,11 +228,16 @@ pub struct OnePoleState {
 
 impl OnePoleState {
     /// Filters one sample.
-    #[inline]
+    #[inline(always)]
     pub fn tick(&mut self, c: &OnePole, x: f64) -> f64 {
-        let y = crate::flush(c.b0 * x + c.p * self.y1);
+        let y = c.b0 * x + c.p * self.y1;
         self.y1 = y;
         y
+    }
+
+    /// Flushes a tiny state to zero (call at least every 64 samples).
+    pub fn flush_states(&mut self) {
+        self.y1 = crate::flush(self.y1);
     }
 }
 
@@ -239,14 +250,20 @@ pub struct AllpassCascade {
 
 impl AllpassCascade {
     /// Filters one sample through every stage with coefficient `a`.
-    #[inline]
+    #[inline(always)]
     pub fn tick(&mut self, a: f64, mut x: f64) -> f64 {
         for s in 0..DISPERSION_STAGES {
-            let y = crate::flush(a * (x - self.y1[s]) + self.x1[s]);
+            let y = a * (x - self.y1[s]) + self.x1[s];
             self.x1[s] = x;
             self.y1[s] = y;
             x = y;
         }
         x
+    }
+
+    /// Flushes tiny states to zero (call at least every 64 samples).
+    pub fn flush_states(&mut self) {
+        self.x1 = self.x1.map(crate::flush);
+        self.y1 = self.y1.map(crate::flush);
     }
 }

@@ -124,3 +124,116 @@ pub fn log_space(lo: f64, hi: f64, n: usize) -> Vec<f64> {
             .collect(),
     }
 }
+
+/// One cell of a Schelleng grid.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Cell {
+    /// Bow position β.
+    pub beta: f64,
+    /// Bow force (N).
+    pub force_n: f64,
+    /// Outcome.
+    pub classification: Classification,
+}
+
+/// Summary statistics of a Schelleng grid (the `summary.json` of `rosin schelleng`).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct GridSummary {
+    /// Number of runs.
+    pub runs: usize,
+    /// Runs that ended in Helmholtz motion.
+    pub helmholtz_cells: usize,
+    /// `helmholtz_cells / runs`.
+    pub helmholtz_fraction: f64,
+    /// Median transient length of the Helmholtz runs (periods), if any.
+    pub median_transient_periods: Option<f64>,
+    /// Least-squares slope of log F against log β along the upper edge of the Helmholtz region.
+    pub upper_boundary_slope: Option<f64>,
+    /// Least-squares slope along the lower edge.
+    pub lower_boundary_slope: Option<f64>,
+}
+
+/// Fewest β columns with a located edge for a slope fit.
+pub const MIN_EDGE_POINTS: usize = 3;
+
+/// Summarises `cells` of a grid with axes `betas` × `forces` (both ascending).
+///
+/// Edges: in each β column with Helmholtz cells, the upper edge lies between the highest
+/// Helmholtz force and the next force above it (geometric midpoint), the lower edge between the
+/// lowest Helmholtz force and the next below; an edge that runs off the grid is not located.
+/// The slopes are least-squares fits of log F on log β over the located edges, `None` with
+/// fewer than [`MIN_EDGE_POINTS`] columns.
+pub fn summarise_grid(betas: &[f64], forces: &[f64], cells: &[Cell]) -> GridSummary {
+    use crate::classify::Regime;
+    let runs = cells.len();
+    let is_h = |c: &Cell| c.classification.regime == Regime::Helmholtz;
+    let helmholtz_cells = cells.iter().filter(|c| is_h(c)).count();
+    let mut transients: Vec<f64> = cells
+        .iter()
+        .filter_map(|c| {
+            if is_h(c) {
+                c.classification.transient_periods
+            } else {
+                None
+            }
+        })
+        .collect();
+    transients.sort_by(|a, b| a.total_cmp(b));
+    let median_transient_periods = if transients.is_empty() {
+        None
+    } else {
+        let n = transients.len();
+        Some(if n % 2 == 1 {
+            transients[n / 2]
+        } else {
+            0.5 * (transients[n / 2 - 1] + transients[n / 2])
+        })
+    };
+    let (mut upper, mut lower) = (Vec::new(), Vec::new());
+    for &beta in betas {
+        let helm: Vec<usize> = forces
+            .iter()
+            .enumerate()
+            .filter(|(_, &f)| {
+                cells
+                    .iter()
+                    .any(|c| c.beta == beta && c.force_n == f && is_h(c))
+            })
+            .map(|(i, _)| i)
+            .collect();
+        let (Some(&lo), Some(&hi)) = (helm.first(), helm.last()) else {
+            continue;
+        };
+        if hi + 1 < forces.len() {
+            upper.push((beta.ln(), 0.5 * (forces[hi].ln() + forces[hi + 1].ln())));
+        }
+        if lo > 0 {
+            lower.push((beta.ln(), 0.5 * (forces[lo].ln() + forces[lo - 1].ln())));
+        }
+    }
+    GridSummary {
+        runs,
+        helmholtz_cells,
+        helmholtz_fraction: if runs > 0 {
+            helmholtz_cells as f64 / runs as f64
+        } else {
+            0.0
+        },
+        median_transient_periods,
+        upper_boundary_slope: slope(&upper),
+        lower_boundary_slope: slope(&lower),
+    }
+}
+
+/// Least-squares slope of y on x, `None` for fewer than [`MIN_EDGE_POINTS`] points or no spread.
+pub fn slope(points: &[(f64, f64)]) -> Option<f64> {
+    if points.len() < MIN_EDGE_POINTS {
+        return None;
+    }
+    let n = points.len() as f64;
+    let mx = points.iter().map(|p| p.0).sum::<f64>() / n;
+    let my = points.iter().map(|p| p.1).sum::<f64>() / n;
+    let sxx: f64 = points.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    let sxy: f64 = points.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    (sxx > 0.0).then(|| sxy / sxx)
+}

@@ -26,6 +26,10 @@ use crate::waveguide::Waveguide;
 
 /// Internal samples between filter redesigns while f0 or β move (delays follow every sample).
 pub const DESIGN_INTERVAL: u32 = 32;
+/// Internal samples between flushes of tiny filter and conduction states to zero. Between
+/// flushes a state decays by at most ~1e-4 per sample, so from the 1e-30 threshold it stays far
+/// above the f64 subnormal range (2.2e-308).
+pub const FLUSH_INTERVAL: u32 = 64;
 /// Lowest internal rate accepted (Hz).
 pub const MIN_INTERNAL_RATE_HZ: f64 = 8_000.0;
 /// Highest internal rate accepted (Hz).
@@ -51,6 +55,7 @@ pub struct BowedString {
     f0: Ramp,
     designed: (f64, f64),
     design_countdown: u32,
+    flush_countdown: u32,
     load_slope: f64,
     inv_2z0: f64,
     inv_2zt: f64,
@@ -95,6 +100,7 @@ impl BowedString {
             f0: Ramp::new(controls.f0_hz),
             designed: (f64::NAN, f64::NAN),
             design_countdown: 0,
+            flush_countdown: FLUSH_INTERVAL,
             load_slope: 2.0 * z_e,
             inv_2z0: 0.5 / s.impedance_kg_per_s,
             inv_2zt: 0.5 / s.torsional_impedance_kg_per_s,
@@ -143,9 +149,11 @@ impl BowedString {
         self.model
     }
 
-    /// Silences the string and cools the contact; keeps the controls, which the next
-    /// [`BowedString::set_controls`] sets without a ramp. Equivalent to a fresh construction with
-    /// the same configuration, bit for bit. No allocation.
+    /// Silences the string, cools the contact and returns the controls to their initial values;
+    /// the next [`BowedString::set_controls`] takes effect without a ramp. Keeps the friction
+    /// model and ramp time chosen with [`BowedString::set_model`] and
+    /// [`BowedString::set_ramp_time`]; otherwise equivalent, bit for bit, to a fresh construction
+    /// with the same configuration. No allocation.
     pub fn reset(&mut self) {
         self.waveguide.clear();
         self.thermal.reset(&self.thermal_coeffs);
@@ -162,6 +170,8 @@ impl BowedString {
         self.beta.jump(c.beta);
         self.f0.jump(c.f0_hz);
         self.design_countdown = 0;
+        self.flush_countdown = FLUSH_INTERVAL;
+        self.designed = (f64::NAN, f64::NAN);
         self.redesign();
     }
 
@@ -181,8 +191,14 @@ impl BowedString {
     }
 
     /// Advances one internal sample and reports it.
-    #[inline]
+    #[inline(always)]
     pub fn tick(&mut self) -> Frame {
+        self.flush_countdown -= 1;
+        if self.flush_countdown == 0 {
+            self.flush_countdown = FLUSH_INTERVAL;
+            self.waveguide.flush_states();
+            self.thermal.flush_states();
+        }
         let force = self.force.advance();
         let v_bow = self.velocity.advance();
         if self.beta.is_moving() || self.f0.is_moving() {

@@ -36,6 +36,7 @@ pub struct ThermalCoefficients {
     e_bow: f64,
     radius_at_1n: f64,
     mu_scale: f64,
+    string_gain: f64,
     calibration: ThermalCalibration,
 }
 
@@ -47,8 +48,11 @@ impl ThermalCoefficients {
         h: f64,
     ) -> Result<Self, ConfigError> {
         let layer_capacity = contact.layer_heat_capacity_j_per_m2_k();
+        let kernel = ConductionKernel::new(h);
+        let string_gain = ModeBank::gain(&kernel, kernel.stationary().1);
         Ok(Self {
-            kernel: ConductionKernel::new(h),
+            kernel,
+            string_gain,
             storage: layer_capacity / h,
             layer_capacity,
             e_string: contact.string_side.effusivity(),
@@ -138,7 +142,7 @@ impl ThermalContact {
     /// Advances one step with frictional heat `heat_w` (W), sliding speed `sliding_m_per_s`
     /// (m/s, ≥ 0) and bow force `force_n` (N; 0 = bow lifted: no heat, no sweeping, the
     /// contact spot cools by conduction). Returns the new θ (K).
-    #[inline]
+    #[inline(always)]
     pub fn step(
         &mut self,
         coeffs: &ThermalCoefficients,
@@ -163,7 +167,7 @@ impl ThermalContact {
         let h = k.step_s();
         let prev = self.theta_k;
         let string_hist = self.string_side.history(k, d0);
-        let string_gain = ModeBank::gain(k, g0);
+        let string_gain = coeffs.string_gain;
         let bow_hist = self.bow_side.history(k, &self.decay);
         // Convection per unit area: ρcδ·u·a/A.
         let convection = coeffs.layer_capacity * u * self.radius * self.inv_area;
@@ -179,8 +183,15 @@ impl ThermalContact {
         self.string_side.commit(d0, g0, theta - prev);
         let (decay, gain) = (self.decay, self.gain);
         self.bow_side.commit(&decay, &gain, renew * theta - prev);
-        self.theta_k = crate::flush(theta);
+        self.theta_k = theta;
         self.theta_k
+    }
+
+    /// Flushes tiny states to zero (call at least every 64 samples).
+    pub fn flush_states(&mut self) {
+        self.theta_k = crate::flush(self.theta_k);
+        self.string_side.flush_states();
+        self.bow_side.flush_states();
     }
 
     /// Whether all state is finite.

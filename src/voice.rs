@@ -95,11 +95,14 @@ impl Voice {
     }
 
     /// Renders like [`Voice::process`] and reports, per host sample, the frame of the last
-    /// internal sample. `frames` must be at least as long as `out` (extra entries untouched).
+    /// internal sample into `frames[i]` for every `i` that `frames` has (all of `out` is
+    /// rendered either way).
     pub fn process_frames(&mut self, out: &mut [f32], frames: &mut [Frame]) {
-        for (y, fr) in out.iter_mut().zip(frames.iter_mut()) {
+        for (i, y) in out.iter_mut().enumerate() {
             *y = self.next_sample();
-            *fr = self.last;
+            if let Some(fr) = frames.get_mut(i) {
+                *fr = self.last;
+            }
         }
     }
 

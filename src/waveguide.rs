@@ -16,7 +16,7 @@
 //! stiffness: the stopped length is `c/(2·f0)`.
 
 use crate::config::{StringConfig, BETA_MAX, F0_MIN_HZ};
-use crate::delay::{DelayLine, MIN_DELAY_SAMPLES};
+use crate::delay::{DelayLine, Tap, MIN_DELAY_SAMPLES};
 use crate::reflection::{
     allpass_phase_delay, design_dispersion, design_loss, stiff_phase_delay_s, AllpassCascade,
     BandLimit, BandLimitState, OnePole, OnePoleState, BAND_LIMIT_HZ, DISPERSION_FIT_HZ,
@@ -35,6 +35,7 @@ const CAPACITY_MARGIN_SAMPLES: f64 = 64.0;
 pub struct Segment {
     line: DelayLine,
     delay_samples: f64,
+    tap: Tap,
     loss: OnePole,
     loss_state: OnePoleState,
     dispersion_coeff: f64,
@@ -48,6 +49,7 @@ impl Segment {
         Self {
             line: DelayLine::new(max_delay_samples + CAPACITY_MARGIN_SAMPLES),
             delay_samples: MIN_DELAY_SAMPLES,
+            tap: Tap::default(),
             loss: OnePole::default(),
             loss_state: OnePoleState::default(),
             dispersion_coeff: 0.0,
@@ -58,9 +60,9 @@ impl Segment {
     }
 
     /// The wave arriving back at the bow from this segment.
-    #[inline]
+    #[inline(always)]
     fn reflect(&mut self, band: &BandLimit) -> f64 {
-        let x = self.line.read(self.delay_samples);
+        let x = self.line.read_tap(&self.tap);
         let y = self.band.tick(band, x);
         let y = self.loss_state.tick(&self.loss, y);
         let y = if self.dispersion_coeff != 0.0 {
@@ -74,6 +76,13 @@ impl Segment {
     fn set_total_delay(&mut self, total_samples: f64) {
         self.delay_samples = (total_samples - self.filter_delay_samples)
             .clamp(MIN_DELAY_SAMPLES, self.line.max_delay());
+        self.tap = self.line.tap(self.delay_samples);
+    }
+
+    fn flush_states(&mut self) {
+        self.loss_state.flush_states();
+        self.dispersion.flush_states();
+        self.band.flush_states();
     }
 
     fn clear(&mut self) {
@@ -270,7 +279,7 @@ impl Waveguide {
     }
 
     /// Reads the four incoming waves for this sample.
-    #[inline]
+    #[inline(always)]
     pub fn incoming(&mut self) -> Incoming {
         let (w_in_bridge, w_in_finger) = if self.torsion {
             (
@@ -289,7 +298,7 @@ impl Waveguide {
     }
 
     /// Writes the outgoing waves of this sample: `v_out_*` transverse, `w_out_*` torsional.
-    #[inline]
+    #[inline(always)]
     pub fn push(
         &mut self,
         v_out_bridge: f64,
@@ -302,6 +311,18 @@ impl Waveguide {
         if self.torsion {
             self.tors_bridge.line.push(w_out_bridge);
             self.tors_finger.line.push(w_out_finger);
+        }
+    }
+
+    /// Flushes tiny filter states to zero; call at least every 64 samples (denormal guard).
+    pub fn flush_states(&mut self) {
+        for s in [
+            &mut self.bridge,
+            &mut self.finger,
+            &mut self.tors_bridge,
+            &mut self.tors_finger,
+        ] {
+            s.flush_states();
         }
     }
 

@@ -2,7 +2,9 @@
 //! (waveforms, Schelleng diagrams) and the real-time harness. Exit status 0 on success, 2 on bad
 //! input (with a message naming the file, line or field), 1 on other failures.
 
+mod common;
 mod output;
+mod plot;
 mod render;
 mod schelleng;
 mod waveforms;

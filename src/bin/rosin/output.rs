@@ -26,6 +26,17 @@ pub fn write_atomic(
         w.flush()
             .map_err(|e| CliError::other(format!("{}: {e}", path.display())))?;
     }
+    persist(tmp, path)
+}
+
+/// Renames the finished temporary file over `path`, with ordinary file permissions (temporary
+/// files are created private).
+fn persist(tmp: tempfile::NamedTempFile, path: &Path) -> Result<(), CliError> {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let _ = std::fs::set_permissions(tmp.path(), std::fs::Permissions::from_mode(0o644));
+    }
     tmp.persist(path)
         .map_err(|e| CliError::input(format!("{}: cannot write: {}", path.display(), e.error)))?;
     Ok(())
@@ -39,4 +50,28 @@ pub fn ensure_dir(dir: &Path) -> Result<(), CliError> {
             dir.display()
         ))
     })
+}
+
+/// Like [`write_atomic`] for writers that need a file name (the PNG encoder picks its format from
+/// the extension): `fill` writes to a temporary path with the same extension, renamed over
+/// `path` when it succeeds.
+pub fn write_atomic_path(
+    path: &Path,
+    fill: impl FnOnce(&Path) -> Result<(), CliError>,
+) -> Result<(), CliError> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    let suffix = path
+        .extension()
+        .map(|e| format!(".{}", e.to_string_lossy()))
+        .unwrap_or_default();
+    let tmp = tempfile::Builder::new()
+        .prefix(".rosin-")
+        .suffix(&suffix)
+        .tempfile_in(dir)
+        .map_err(|e| CliError::input(format!("{}: cannot write here: {e}", path.display())))?;
+    fill(tmp.path())?;
+    persist(tmp, path)
 }
