@@ -36,6 +36,9 @@ pub struct RunSpec {
     pub duration_s: f64,
     /// Internal rate (Hz).
     pub rate_hz: f64,
+    /// Bow onset (s): the bow velocity rises linearly from 0 over this time (force applied at
+    /// once). 0 = abrupt start, as in the paper's runs from rest.
+    pub onset_s: f64,
 }
 
 impl RunSpec {
@@ -48,6 +51,7 @@ impl RunSpec {
             velocity_m_per_s: PAPER_VELOCITY_M_PER_S,
             duration_s: PAPER_DURATION_S,
             rate_hz: Quality::default_for(model).target_rate_hz(),
+            onset_s: 0.0,
         }
     }
 }
@@ -76,13 +80,21 @@ pub fn run(
     };
     let mut string = BowedString::new(&config, spec.rate_hz)?;
     let f0 = config.string.f0_hz;
-    string.set_controls(&Controls {
+    let controls = Controls {
         bow_force_n: spec.force_n,
         bow_velocity_m_per_s: spec.velocity_m_per_s,
         beta: spec.beta,
         f0_hz: f0,
         bow_on: true,
-    });
+    };
+    if spec.onset_s > 0.0 {
+        string.set_controls(&Controls {
+            bow_velocity_m_per_s: 0.0,
+            ..controls
+        });
+        string.set_ramp_time(spec.onset_s);
+    }
+    string.set_controls(&controls);
     let n = (spec.duration_s * spec.rate_hz).round() as usize;
     let mut slipping = Vec::with_capacity(n);
     let mut v_string = Vec::with_capacity(n);
@@ -151,6 +163,12 @@ pub struct GridSummary {
     pub upper_boundary_slope: Option<f64>,
     /// Least-squares slope along the lower edge.
     pub lower_boundary_slope: Option<f64>,
+    /// Located points (β, F) of the upper edge.
+    #[serde(skip)]
+    pub upper_edge: Vec<(f64, f64)>,
+    /// Located points (β, F) of the lower edge.
+    #[serde(skip)]
+    pub lower_edge: Vec<(f64, f64)>,
 }
 
 /// Fewest β columns with a located edge for a slope fit.
@@ -222,6 +240,8 @@ pub fn summarise_grid(betas: &[f64], forces: &[f64], cells: &[Cell]) -> GridSumm
         median_transient_periods,
         upper_boundary_slope: slope(&upper),
         lower_boundary_slope: slope(&lower),
+        upper_edge: upper.iter().map(|&(b, f)| (b.exp(), f.exp())).collect(),
+        lower_edge: lower.iter().map(|&(b, f)| (b.exp(), f.exp())).collect(),
     }
 }
 

@@ -19,6 +19,7 @@ use std::time::Instant;
 
 /// Arguments of `rosin schelleng`.
 #[derive(clap::Args, Debug)]
+#[command(allow_negative_numbers = true)]
 pub struct Args {
     /// Friction model(s) to run.
     #[arg(long, value_enum, default_value = "both")]
@@ -41,6 +42,9 @@ pub struct Args {
     /// Run length of each point from rest (s).
     #[arg(long, default_value_t = 0.4)]
     duration: f64,
+    /// Bow onset (s): the bow velocity rises linearly from 0 over this time; 0 = abrupt start.
+    #[arg(long, default_value_t = 0.0)]
+    onset: f64,
     /// Worker threads (default: all cores).
     #[arg(long)]
     jobs: Option<usize>,
@@ -79,6 +83,7 @@ pub fn run(args: Args) -> Result<(), CliError> {
     )?;
     let velocity = check_option("--velocity", args.velocity, -5.0, 5.0)?;
     let duration = check_option("--duration", args.duration, 0.05, 10.0)?;
+    let onset = check_option("--onset", args.onset, 0.0, duration)?;
     if args.betas == 0 || args.forces == 0 || args.betas * args.forces > 1_000_000 {
         return Err(CliError::input(
             "--betas and --forces must be at least 1 (and the grid at most 10^6 runs)",
@@ -107,6 +112,7 @@ pub fn run(args: Args) -> Result<(), CliError> {
                     velocity_m_per_s: velocity,
                     duration_s: duration,
                     rate_hz,
+                    onset_s: onset,
                 });
             }
         }
@@ -327,13 +333,14 @@ fn draw_diagram(
             "friction-curve"
         }
     );
-    png(path, (900, 760), |root| {
+    png(path, (1100, 780), |root| {
         let e = plot_err(path);
         let (xr, yr) = axis_ranges(betas, forces);
         let mut chart = ChartBuilder::on(root)
             .caption(&title, (FONT, 20))
             .margin(16)
-            .x_label_area_size(44)
+            .margin_right(230)
+            .x_label_area_size(60)
             .y_label_area_size(64)
             .build_cartesian_2d(xr.clone().log_scale(), yr.clone().log_scale())
             .map_err(&e)?;
@@ -346,33 +353,51 @@ fn draw_diagram(
             .draw()
             .map_err(&e)?;
         // Schelleng's limits have slopes −1 (maximum force) and −2 (minimum force). As in the
-        // paper only the slopes mean anything; the lines pass through the Schelleng formulas
-        // of physics.md §5.1 for this string and bow speed.
+        // paper only the slopes mean anything: each guide passes through the geometric centre of
+        // the located edge points (or, with no edge located, Schelleng's formulas of physics.md
+        // §5.1 for this string and bow speed).
         let z0 = config.string.impedance_kg_per_s;
         let dmu = config.curve.static_mu() - config.curve.dynamic_mu;
         let r_bridge = 2.0 * config.string.q_transverse * z0 / std::f64::consts::PI;
-        let f_max = |b: f64| 2.0 * z0 * velocity.abs() / (b * dmu);
-        let f_min = |b: f64| z0 * z0 * velocity.abs() / (2.0 * r_bridge * b * b * dmu);
-        for (f, label) in [
-            (&f_max as &dyn Fn(f64) -> f64, "slope −1 (Schelleng F_max)"),
-            (&f_min, "slope −2 (Schelleng F_min)"),
+        let centre = |edge: &[(f64, f64)], p: f64, fallback: f64| -> f64 {
+            // Returns the constant c of F = c·β^p through the centroid (in logs) of the edge.
+            if edge.is_empty() {
+                return fallback;
+            }
+            let n = edge.len() as f64;
+            let lb = edge.iter().map(|e| e.0.ln()).sum::<f64>() / n;
+            let lf = edge.iter().map(|e| e.1.ln()).sum::<f64>() / n;
+            (lf - p * lb).exp()
+        };
+        let c_max = centre(&summary.upper_edge, -1.0, 2.0 * z0 * velocity.abs() / dmu);
+        let c_min = centre(
+            &summary.lower_edge,
+            -2.0,
+            z0 * z0 * velocity.abs() / (2.0 * r_bridge * dmu),
+        );
+        for (c, p, label) in [
+            (c_max, -1.0, "slope −1 (Schelleng's F_max)"),
+            (c_min, -2.0, "slope −2 (Schelleng's F_min)"),
         ] {
             let pts: Vec<(f64, f64)> = (0..=50)
                 .map(|i| xr.start * (xr.end / xr.start).powf(i as f64 / 50.0))
-                .map(|b| (b, f(b)))
-                .filter(|p| p.1 >= yr.start && p.1 <= yr.end)
+                .map(|b| (b, c * b.powf(p)))
+                .filter(|q| q.1 >= yr.start && q.1 <= yr.end)
                 .collect();
             chart
                 .draw_series(DashedLineSeries::new(
                     pts,
                     8,
                     5,
-                    RGBColor(120, 120, 120).stroke_width(1),
+                    RGBColor(90, 90, 90).stroke_width(2),
                 ))
                 .map_err(&e)?
                 .label(label)
                 .legend(|(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], RGBColor(120, 120, 120))
+                    PathElement::new(
+                        vec![(x, y), (x + 20, y)],
+                        RGBColor(90, 90, 90).stroke_width(2),
+                    )
                 });
         }
         chart
@@ -391,9 +416,9 @@ fn draw_diagram(
                 path,
             )?;
         }
-        // Legend of the outcomes, top right.
+        // Legend of the outcomes, right of the plot.
         let (w, _) = root.dim_in_pixel();
-        let x0 = w as i32 - 230;
+        let x0 = w as i32 - 200;
         root.draw(&Rectangle::new(
             [(x0 - 14, 56), (w as i32 - 24, 56 + 22 * 6 + 8)],
             WHITE.mix(0.9).filled(),

@@ -15,6 +15,7 @@ use std::path::{Path, PathBuf};
 
 /// Arguments of `rosin waveforms`.
 #[derive(clap::Args, Debug)]
+#[command(allow_negative_numbers = true)]
 pub struct Args {
     /// Friction model(s) to run.
     #[arg(long, value_enum, default_value = "both")]
@@ -68,6 +69,7 @@ pub fn run(args: Args) -> Result<(), CliError> {
             velocity_m_per_s: velocity,
             duration_s: duration,
             rate_hz: rate,
+            onset_s: 0.0,
         };
         let out =
             research::run(&config, &spec, true).map_err(|e| CliError::input(e.to_string()))?;
