@@ -5,15 +5,15 @@
 //! through the contact with renewal rate γ the kernel becomes `e^(−γt)/sqrt(π t)` with source
 //! `θ' + γθ`. The kernel is written as a sum of exponentials by quadrature of
 //! `1/sqrt(π t) = (1/π)∫ ξ^(−1/2) e^(−ξ t) dξ` on nodes log-spaced from [`XI_MIN_PER_S`] to
-//! `XI_MAX_STEPS/h` (trapezoid rule in ln ξ with spacing Δ ≈ 1.6; its error falls like
-//! e^(−π²/Δ), about 0.3 %),
+//! `XI_MAX_STEPS/h` (trapezoid rule in ln ξ with spacing Δ ≈ 1.7–1.9 at 48–192 kHz; its error
+//! falls like e^(−π²/Δ), about 0.5 %),
 //! plus a memoryless term that makes the first-step average exact (it stands for the nodes
 //! above ξ_max, which decay within a fraction of a step).
 //!
 //! Each node is a one-pole state averaged over the step (θ piecewise constant):
 //! `s_j[n] = E_j·s_j[n−1] + b_j·x[n]`, `E_j = e^(−(ξ_j+γ)h)`, `b_j = (1−E_j)/((ξ_j+γ)h)`,
 //! `x[n] = θ[n] − θ[n−1] + hγθ[n]`, flux `= e·(Σ w_j s_j[n] + c_inst·x[n])`. The flux is linear
-//! in θ[n], so the implicit heat balance stays closed-form.
+//! in θ\[n\], so the implicit heat balance stays closed-form.
 //!
 //! ```
 //! use rosin::kernel::ConductionKernel;
@@ -26,12 +26,13 @@
 use std::f64::consts::PI;
 
 /// Number of exponential nodes per surface.
-pub const MODES: usize = 13;
+pub const MODES: usize = 11;
 /// Slowest node (1/s). It carries the whole quadrature mass below it, `(2/π)·sqrt(ξ)` up to the
 /// midpoint to the next node, so memory is kept for lags up to about 1/ξ_min = 100 s.
 pub const XI_MIN_PER_S: f64 = 0.01;
-/// Fastest node, in units of 1/h.
-pub const XI_MAX_STEPS: f64 = 30.0;
+/// Fastest node, in units of 1/h: it decays by e^(−5) per step; faster ones would only act
+/// within the current step, which the memoryless term covers exactly.
+pub const XI_MAX_STEPS: f64 = 5.0;
 
 /// Node rates, weights and per-step coefficients for one time step `h`.
 #[derive(Debug, Clone, PartialEq)]
@@ -155,7 +156,7 @@ impl ModeBank {
         acc
     }
 
-    /// Instantaneous gain G = Σ w_j·b_j + c_inst: flux per unit of this step's input x[n].
+    /// Instantaneous gain G = Σ w_j·b_j + c_inst: flux per unit of this step's input x\[n\].
     #[inline(always)]
     pub fn gain(k: &ConductionKernel, gain: &[f64; MODES]) -> f64 {
         let mut acc = k.c_inst;

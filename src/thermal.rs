@@ -9,7 +9,7 @@
 //! `q/A = ρcδ·dθ/dt + ρcδ·u·(a/A)·θ + e_s·D^½θ + e_b·(d/dt + γ)^½θ`
 //!
 //! The storage term is backward-differenced and the conduction terms use the exponential-sum
-//! kernel of [`crate::kernel`], so θ[n] solves a linear equation: unconditionally stable
+//! kernel of [`crate::kernel`], so θ\[n\] solves a linear equation: unconditionally stable
 //! (§2.7; the explicit form is unstable because conduction outweighs storage 5–50×). θ is
 //! clamped at ≥ 0. The geometry follows the bow force: `A = π·a1²·F`, `a = a1·sqrt(F)`.
 //!

@@ -117,7 +117,12 @@ fn exact_flux(theta: &[f64], h: f64, n: usize) -> f64 {
 
 #[test]
 fn conduction_kernel_matches_the_exact_discrete_kernel() {
-    let fs = 96_000.0;
+    for fs in [48_000.0, 192_000.0] {
+        kernel_at(fs);
+    }
+}
+
+fn kernel_at(fs: f64) {
     let h = 1.0 / fs;
     let k = ConductionKernel::new(h);
     let (d, g) = k.stationary();
@@ -145,7 +150,11 @@ fn conduction_kernel_matches_the_exact_discrete_kernel() {
             norm += e * e;
         }
         let rel = (err / norm).sqrt();
-        assert!(rel < 0.05, "{f} Hz: relative RMS error {rel:.4}");
+        eprintln!("kernel at {fs} Hz, {f} Hz sinusoid: relative RMS error {rel:.4}");
+        assert!(
+            rel < 0.05,
+            "{fs} Hz rate, {f} Hz: relative RMS error {rel:.4}"
+        );
     }
     // A surface swept at renewal rate γ, held at constant θ, converges to e·sqrt(γ)·θ per unit e.
     let gamma = 2000.0;
@@ -266,7 +275,7 @@ fn helmholtz_motion_with_the_thermal_model() {
 }
 
 /// The friction-curve model at 0.3–0.5 N. At 0.2 N it sits just below its Helmholtz region
-/// (multiple slipping at 96, 384 and 768 kHz; see docs/physics-notes.md): the thermal model is
+/// (multiple slipping at 96, 384 and 768 kHz; see docs/findings.md): the thermal model is
 /// the easier one to play, as the paper finds.
 #[test]
 fn helmholtz_motion_with_the_friction_curve_model() {

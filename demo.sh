@@ -1,0 +1,12 @@
+#!/usr/bin/env bash
+# Rosin's main job on a fresh machine: install what is missing, build, then render a demo WAV,
+# the paper's waveforms (Figs. 2-3) and Schelleng diagrams (Figs. 4-5) into out/.
+set -euo pipefail
+cd "$(dirname "$0")"
+.ci/install-deps
+cargo build --release --bin rosin
+mkdir -p out
+./target/release/rosin render examples/scale.toml -o out/demo.wav
+./target/release/rosin waveforms --out-dir out
+./target/release/rosin schelleng --out-dir out
+echo "done: listen to out/demo.wav, look at out/*.png, numbers in out/summary.json"
