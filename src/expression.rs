@@ -28,6 +28,24 @@ pub const CC_SUSTAIN: u8 = 64;
 /// MIDI CC: "brightness" (MPE timbre, CC74) → bow position β.
 pub const CC_BETA: u8 = 74;
 
+/// Bow force of the automatic bow at [`REFERENCE_NOTE_VELOCITY`] (N): the paper's operating point.
+pub const AUTO_BOW_FORCE_N: f64 = 0.3;
+/// Bow speed of the automatic bow (m/s): the paper's 0.05 m/s.
+pub const AUTO_BOW_VELOCITY_M_PER_S: f64 = 0.05;
+/// Note velocity at which the automatic bow presses with [`AUTO_BOW_FORCE_N`].
+pub const REFERENCE_NOTE_VELOCITY: f64 = 100.0;
+/// Pitch-bend range until changed (semitones): the General MIDI default.
+pub const DEFAULT_BEND_RANGE_SEMITONES: f64 = 2.0;
+/// Rate of the controller vibrato (Hz) \[E\]: the middle of string players' 4.5–7 Hz.
+pub const VIBRATO_RATE_HZ: f64 = 5.5;
+
+/// Bow force (N) of the automatic bow for MIDI note velocity `velocity` (1–127): proportional,
+/// [`AUTO_BOW_FORCE_N`] at [`REFERENCE_NOTE_VELOCITY`].
+pub fn auto_bow_force_n(velocity: u8) -> f64 {
+    (AUTO_BOW_FORCE_N * f64::from(velocity.min(127)) / REFERENCE_NOTE_VELOCITY)
+        .clamp(0.0, crate::controls::BOW_FORCE_MAX_N)
+}
+
 fn log_map(x: f64, (lo, hi): (f64, f64)) -> f64 {
     lo * (hi / lo).powf(x.clamp(0.0, 1.0))
 }

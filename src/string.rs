@@ -24,8 +24,15 @@ use crate::friction_curve::FrictionCurve;
 use crate::thermal::{ThermalCoefficients, ThermalContact};
 use crate::waveguide::Waveguide;
 
-/// Internal samples between filter redesigns while f0 or β move (delays follow every sample).
+/// Internal samples between checks for a filter redesign while f0 or β move (the delays follow
+/// every sample, so the pitch is always exact up to the filters' phase delays).
 pub const DESIGN_INTERVAL: u32 = 32;
+/// A moving f0 triggers a redesign once it has moved this far (relative) from the design: the
+/// loss and dispersion filters then lag the pitch by at most 0.35 cent, and their phase delay,
+/// which sets the tuning, by a negligible fraction of a sample.
+pub const REDESIGN_F0_RELATIVE: f64 = 2e-4;
+/// A moving β triggers a redesign once it has moved this far (relative) from the design.
+pub const REDESIGN_BETA_RELATIVE: f64 = 5e-3;
 /// Internal samples between flushes of tiny filter and conduction states to zero. Between
 /// flushes a state decays by at most ~1e-4 per sample, so from the 1e-30 threshold it stays far
 /// above the f64 subnormal range (2.2e-308).
@@ -204,8 +211,13 @@ impl BowedString {
         if self.beta.is_moving() || self.f0.is_moving() {
             let (beta, f0) = (self.beta.advance(), self.f0.advance());
             if self.design_countdown == 0 {
-                self.redesign();
                 self.design_countdown = DESIGN_INTERVAL;
+                let (df, db) = (f0 / self.designed.0 - 1.0, beta / self.designed.1 - 1.0);
+                if !(df.abs() <= REDESIGN_F0_RELATIVE && db.abs() <= REDESIGN_BETA_RELATIVE) {
+                    self.redesign();
+                } else {
+                    self.waveguide.set_delays(f0, beta);
+                }
             } else {
                 self.waveguide.set_delays(f0, beta);
             }

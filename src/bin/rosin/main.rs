@@ -3,10 +3,13 @@
 //! input (with a message naming the file, line or field), 1 on other failures.
 
 mod common;
+mod midi;
 mod output;
 mod plot;
 mod render;
+mod rtcheck;
 mod schelleng;
+mod score;
 mod waveforms;
 
 use clap::{Parser, Subcommand};
@@ -28,6 +31,8 @@ enum Command {
     Waveforms(waveforms::Args),
     /// Reproduce the paper's Figs. 4 and 5: Schelleng diagrams and transient lengths.
     Schelleng(schelleng::Args),
+    /// Prove the engine meets real-time deadlines: paced audio thread, live control thread.
+    RtCheck(rtcheck::Args),
 }
 
 /// An error with the exit status it deserves.
@@ -56,6 +61,7 @@ fn main() -> ExitCode {
         Command::Render(a) => render::run(a),
         Command::Waveforms(a) => waveforms::run(a),
         Command::Schelleng(a) => schelleng::run(a),
+        Command::RtCheck(a) => rtcheck::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,543 @@
+//! `rosin rt-check`: the headless real-time harness.
+//!
+//! An audio thread, pinned to one core at real-time priority where the system allows it, renders
+//! N voices block by block, paced at the block period. A control thread on the other core drives
+//! it the way a host and a player would: parameter automation through atomics every block, note
+//! on/off and legato glides through a wait-free queue, instrument swaps (a whole voice pool built
+//! off the audio thread, handed over through a wait-free queue, the old pool handed back to be
+//! dropped by the control thread), and a reader draining the audio thread's meter data. The audio
+//! thread measures each block's processing time; the report gives percentiles, the deadline and
+//! the blocks that missed it.
+//!
+//! With the `rtsan` feature, every block's processing runs inside RealtimeSanitizer's real-time
+//! context, so any allocation, lock or blocking system call aborts the run with a report.
+
+use crate::common::{check_option, default_preset_dir, load_preset};
+use crate::CliError;
+use atomic_float::AtomicF64;
+use rosin::{Controls, FrictionModel, Voice, VoiceConfig};
+use serde::Serialize;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// Arguments of `rosin rt-check`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Host sample rate (Hz).
+    #[arg(long, default_value_t = 48_000.0)]
+    sample_rate: f64,
+    /// Block size (samples).
+    #[arg(long, default_value_t = 64)]
+    block: usize,
+    /// Number of voices sounding at once.
+    #[arg(long, default_value_t = 16)]
+    voices: usize,
+    /// Friction model.
+    #[arg(long, value_enum, default_value = "thermal")]
+    model: ModelArg,
+    /// Length of the run (s); with --find-max, of each trial.
+    #[arg(long, default_value_t = 10.0)]
+    seconds: f64,
+    /// Search for the largest voice count whose p99.9 block time stays under half the deadline.
+    #[arg(long)]
+    find_max: bool,
+    /// Print the report as JSON.
+    #[arg(long)]
+    json: bool,
+    /// Instrument preset (name in the presets directory, or a path).
+    #[arg(long, default_value = "cello-d")]
+    preset: String,
+    /// Allocate once inside the real-time section on purpose, to prove that a RealtimeSanitizer
+    /// build catches it (the run must then abort). For CI.
+    #[arg(long, hide = true)]
+    rtsan_self_test: bool,
+}
+
+/// `--model thermal|curve`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ModelArg {
+    /// Thermal friction.
+    Thermal,
+    /// Friction curve.
+    Curve,
+}
+
+impl ModelArg {
+    fn model(self) -> FrictionModel {
+        match self {
+            ModelArg::Thermal => FrictionModel::Thermal,
+            ModelArg::Curve => FrictionModel::Curve,
+        }
+    }
+}
+
+/// The report (`--json` prints exactly this).
+#[derive(Debug, Clone, Serialize)]
+pub struct Report {
+    /// Host sample rate (Hz).
+    pub sample_rate: f64,
+    /// Block size (samples).
+    pub block: usize,
+    /// Voices rendered.
+    pub voices: usize,
+    /// Friction model.
+    pub model: &'static str,
+    /// Block period (µs).
+    pub deadline_us: f64,
+    /// Median block processing time (µs).
+    pub p50_us: f64,
+    /// 99th percentile (µs).
+    pub p99_us: f64,
+    /// 99.9th percentile (µs).
+    pub p999_us: f64,
+    /// Longest block (µs).
+    pub max_us: f64,
+    /// Blocks whose processing took longer than the deadline.
+    pub misses: u64,
+    /// Blocks measured.
+    pub blocks: u64,
+    /// Whether the audio thread got real-time (SCHED_FIFO) priority.
+    pub realtime_priority: bool,
+    /// With --find-max: the largest voice count meeting the criterion; else null.
+    pub max_voices: Option<usize>,
+    /// Mean processing time as a percentage of the block period (one core).
+    pub cpu_load_percent: f64,
+    /// Whether the audio and control threads were pinned to separate cores.
+    pub pinned: bool,
+    /// Instrument swaps completed through the wait-free hand-over.
+    pub swaps: u64,
+    /// Note and glide commands delivered.
+    pub commands: u64,
+    /// Meter records drained from the audio thread.
+    pub meters: u64,
+    /// Voices reset by the engine's blow-up guard (should be 0).
+    pub faults: u64,
+}
+
+/// A message from the control thread to the audio thread.
+enum Command {
+    /// Start (or stop) the bow on `voice` at `f0_hz`.
+    Note { voice: usize, f0_hz: f64, on: bool },
+    /// Glide `voice` to `f0_hz` without re-bowing (legato).
+    Glide { voice: usize, f0_hz: f64 },
+    /// Replace the whole voice pool (a new instrument), built off the audio thread.
+    Swap(Vec<Voice>),
+}
+
+/// What the audio thread reports after each block.
+#[derive(Clone, Copy)]
+struct Meter {
+    peak: f32,
+    nanos: u32,
+}
+
+/// Player controls shared through atomics.
+struct Shared {
+    force_n: AtomicF64,
+    velocity_m_per_s: AtomicF64,
+    beta: AtomicF64,
+    stop: AtomicBool,
+    swaps: AtomicU64,
+    commands: AtomicU64,
+}
+
+/// Pitches the voices play: a two-octave D-major scale from the open cello D.
+fn pitch(k: usize) -> f64 {
+    const STEPS: [f64; 7] = [0.0, 2.0, 4.0, 5.0, 7.0, 9.0, 11.0];
+    let octave = (k / 7) % 2;
+    146.8 * 2f64.powf((STEPS[k % 7] + 12.0 * octave as f64) / 12.0)
+}
+
+/// Runs the subcommand.
+pub fn run(args: Args) -> Result<(), CliError> {
+    let rate = check_option("--sample-rate", args.sample_rate, 8_000.0, 768_000.0)?;
+    if args.block == 0 || args.block > 16_384 {
+        return Err(CliError::input(format!(
+            "--block {} is outside [1, 16384]",
+            args.block
+        )));
+    }
+    if args.voices == 0 || args.voices > 4096 {
+        return Err(CliError::input(format!(
+            "--voices {} is outside [1, 4096]",
+            args.voices
+        )));
+    }
+    let seconds = check_option("--seconds", args.seconds, 0.1, 3600.0)?;
+    let preset = load_preset(&args.preset, &default_preset_dir())?;
+    let config = VoiceConfig {
+        model: args.model.model(),
+        ..preset.voice_config()
+    };
+    let mut report = if args.find_max {
+        find_max(&config, rate, args.block, seconds, args.json)?
+    } else {
+        measure(
+            &config,
+            rate,
+            args.block,
+            args.voices,
+            seconds,
+            args.rtsan_self_test,
+        )?
+    };
+    if !args.find_max {
+        report.max_voices = None;
+    }
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&report).expect("report serialises")
+        );
+    } else {
+        print_report(&report);
+    }
+    Ok(())
+}
+
+fn print_report(r: &Report) {
+    println!(
+        "{} voices, {} model, {} Hz, {}-sample blocks: deadline {:.1} µs",
+        r.voices, r.model, r.sample_rate, r.block, r.deadline_us
+    );
+    println!(
+        "block time p50 {:.1} µs, p99 {:.1} µs, p99.9 {:.1} µs, max {:.1} µs; {} of {} blocks over the deadline; CPU load {:.1} %",
+        r.p50_us, r.p99_us, r.p999_us, r.max_us, r.misses, r.blocks, r.cpu_load_percent
+    );
+    println!(
+        "real-time priority: {}; threads pinned: {}; {} instrument swaps, {} note/glide commands, {} meter records; {} voice faults",
+        if r.realtime_priority { "yes (SCHED_FIFO)" } else { "no (not permitted here; ran at normal priority)" },
+        if r.pinned { "yes" } else { "no" },
+        r.swaps,
+        r.commands,
+        r.meters,
+        r.faults
+    );
+    if let Some(m) = r.max_voices {
+        println!("largest voice count with p99.9 under half the deadline: {m}");
+    }
+}
+
+/// Builds `n` voices (one constructed, the rest cloned). Allocates: never on the audio thread.
+fn build_pool(config: &VoiceConfig, rate: f64, n: usize) -> Result<Vec<Voice>, CliError> {
+    let first = Voice::new(config, rate).map_err(|e| CliError::input(e.to_string()))?;
+    Ok(vec![first; n])
+}
+
+/// The real-time run.
+fn measure(
+    config: &VoiceConfig,
+    rate: f64,
+    block: usize,
+    voices: usize,
+    seconds: f64,
+    self_test: bool,
+) -> Result<Report, CliError> {
+    let period = Duration::from_secs_f64(block as f64 / rate);
+    let blocks = ((seconds * rate) / block as f64).ceil() as usize;
+    let pool = build_pool(config, rate, voices)?;
+    // A second instrument for the swaps: the same string with a different contact.
+    let mut alternate = config.clone();
+    alternate.contact.mu_scale = 1.05;
+    let shared = Arc::new(Shared {
+        force_n: AtomicF64::new(0.3),
+        velocity_m_per_s: AtomicF64::new(0.08),
+        beta: AtomicF64::new(0.1),
+        stop: AtomicBool::new(false),
+        swaps: AtomicU64::new(0),
+        commands: AtomicU64::new(0),
+    });
+    let (mut cmd_tx, mut cmd_rx) = rtrb::RingBuffer::<Command>::new(256);
+    let (mut ret_tx, mut ret_rx) = rtrb::RingBuffer::<Vec<Voice>>::new(4);
+    let (mut meter_tx, mut meter_rx) = rtrb::RingBuffer::<Meter>::new(4096);
+    let cores = core_affinity::get_core_ids().unwrap_or_default();
+    let (audio_core, control_core) = match cores.len() {
+        0 => (None, None),
+        1 => (Some(cores[0]), None),
+        n => (Some(cores[n - 1]), Some(cores[0])),
+    };
+
+    let audio_shared = Arc::clone(&shared);
+    let audio = std::thread::Builder::new()
+        .name("rosin-audio".into())
+        .spawn(move || {
+            let pinned = audio_core.is_some_and(core_affinity::set_for_current);
+            let realtime = thread_priority::set_thread_priority_and_policy(
+                thread_priority::thread_native_id(),
+                thread_priority::ThreadPriority::Max,
+                thread_priority::ThreadSchedulePolicy::Realtime(
+                    thread_priority::RealtimeThreadSchedulePolicy::Fifo,
+                ),
+            )
+            .is_ok();
+            let mut pool = pool;
+            let n = pool.len();
+            let mut f0: Vec<f64> = (0..n).map(pitch).collect();
+            let mut on = vec![true; n];
+            let mut mix = vec![0.0f32; block];
+            let mut scratch = vec![0.0f32; block];
+            let mut nanos = vec![0u32; blocks];
+            let s = &audio_shared;
+            let start = Instant::now();
+            let mut next = start;
+            for slot in nanos.iter_mut() {
+                let t0 = Instant::now();
+                #[cfg(feature = "rtsan")]
+                rtsan_standalone::realtime_enter();
+                while let Ok(cmd) = cmd_rx.pop() {
+                    match cmd {
+                        Command::Note {
+                            voice,
+                            f0_hz,
+                            on: o,
+                        } => {
+                            f0[voice % n] = f0_hz;
+                            on[voice % n] = o;
+                        }
+                        Command::Glide { voice, f0_hz } => f0[voice % n] = f0_hz,
+                        Command::Swap(new) => {
+                            let old = std::mem::replace(&mut pool, new);
+                            // Capacity 4 with one swap in flight: this never fails, so the old
+                            // pool is never dropped here.
+                            if let Err(rtrb::PushError::Full(old)) = ret_tx.push(old) {
+                                std::mem::forget(old);
+                            }
+                        }
+                    }
+                }
+                let force = s.force_n.load(Ordering::Relaxed);
+                let velocity = s.velocity_m_per_s.load(Ordering::Relaxed);
+                let beta = s.beta.load(Ordering::Relaxed);
+                mix.fill(0.0);
+                for (i, voice) in pool.iter_mut().enumerate() {
+                    voice.set_controls(&Controls {
+                        bow_force_n: force,
+                        bow_velocity_m_per_s: if i % 2 == 0 { velocity } else { -velocity },
+                        beta,
+                        f0_hz: f0[i],
+                        bow_on: on[i],
+                    });
+                    voice.process(&mut scratch);
+                    for (m, x) in mix.iter_mut().zip(&scratch) {
+                        *m += *x;
+                    }
+                }
+                let peak = mix.iter().fold(0.0f32, |p, x| p.max(x.abs()));
+                if self_test {
+                    // A deliberate violation: RealtimeSanitizer must abort here.
+                    std::hint::black_box(Vec::<u8>::with_capacity(64));
+                }
+                #[cfg(feature = "rtsan")]
+                rtsan_standalone::realtime_exit();
+                let dt = t0.elapsed().as_nanos().min(u32::MAX as u128) as u32;
+                *slot = dt;
+                let _ = meter_tx.push(Meter { peak, nanos: dt });
+                next += period;
+                let now = Instant::now();
+                if next > now {
+                    std::thread::sleep(next - now);
+                } else if now - next > 10 * period {
+                    next = now; // hopelessly behind: do not try to catch up
+                }
+            }
+            s.stop.store(true, Ordering::Release);
+            let faults: u64 = pool.iter().map(|v| v.fault_count()).sum();
+            (nanos, realtime, pinned, faults, start.elapsed())
+        })
+        .map_err(|e| CliError::other(format!("cannot start the audio thread: {e}")))?;
+
+    // The control thread is this one.
+    let control_pinned = control_core.is_some_and(core_affinity::set_for_current);
+    let mut meters = 0u64;
+    let mut loudest = 0.0f32;
+    let mut k = 0u64;
+    let mut swap_in_flight = false;
+    let mut use_alternate = true;
+    let started = Instant::now();
+    let mut swap_failed = None;
+    while !shared.stop.load(Ordering::Acquire) {
+        k += 1;
+        let t = started.elapsed().as_secs_f64();
+        // Automation of the three bow controls, every block.
+        shared.force_n.store(
+            0.3 * (1.0 + 0.5 * (2.0 * std::f64::consts::PI * 0.7 * t).sin()),
+            Ordering::Relaxed,
+        );
+        shared.velocity_m_per_s.store(
+            0.08 + 0.04 * (2.0 * std::f64::consts::PI * 0.3 * t).sin(),
+            Ordering::Relaxed,
+        );
+        shared.beta.store(
+            0.1 + 0.03 * (2.0 * std::f64::consts::PI * 0.2 * t).sin(),
+            Ordering::Relaxed,
+        );
+        // Notes: every 50 blocks one voice stops and another starts; legato glides in between.
+        if k % 50 == 0 {
+            let v = (k / 50) as usize;
+            let ok = cmd_tx
+                .push(Command::Note {
+                    voice: v,
+                    f0_hz: pitch(v),
+                    on: false,
+                })
+                .is_ok()
+                && cmd_tx
+                    .push(Command::Note {
+                        voice: v + 1,
+                        f0_hz: pitch(v + 3),
+                        on: true,
+                    })
+                    .is_ok();
+            if ok {
+                shared.commands.fetch_add(2, Ordering::Relaxed);
+            }
+        }
+        if k % 20 == 0
+            && cmd_tx
+                .push(Command::Glide {
+                    voice: (k / 20) as usize,
+                    f0_hz: pitch((k / 20) as usize + 2),
+                })
+                .is_ok()
+        {
+            shared.commands.fetch_add(1, Ordering::Relaxed);
+        }
+        // Instrument swap every ~1.5 s, one in flight at a time.
+        if !swap_in_flight && k % ((1.5 / period.as_secs_f64()) as u64).max(1) == 0 {
+            let cfg = if use_alternate { &alternate } else { config };
+            match build_pool(cfg, rate, voices) {
+                Ok(p) => {
+                    if cmd_tx.push(Command::Swap(p)).is_ok() {
+                        swap_in_flight = true;
+                        use_alternate = !use_alternate;
+                    }
+                }
+                Err(e) => swap_failed = Some(e),
+            }
+        }
+        if let Ok(old) = ret_rx.pop() {
+            drop(old); // deallocated here, off the audio thread
+            swap_in_flight = false;
+            shared.swaps.fetch_add(1, Ordering::Relaxed);
+        }
+        while let Ok(m) = meter_rx.pop() {
+            meters += 1;
+            loudest = loudest.max(m.peak);
+            let _ = m.nanos;
+        }
+        std::thread::sleep(period);
+    }
+    let (mut nanos, realtime, pinned, faults, _wall) = audio
+        .join()
+        .map_err(|_| CliError::other("the audio thread panicked"))?;
+    if let Some(e) = swap_failed {
+        return Err(e);
+    }
+    while let Ok(m) = meter_rx.pop() {
+        meters += 1;
+        loudest = loudest.max(m.peak);
+    }
+    if !(loudest > 0.0) || !loudest.is_finite() {
+        return Err(CliError::other(format!(
+            "the engine produced no sound (peak {loudest})"
+        )));
+    }
+    let deadline_ns = period.as_nanos() as f64;
+    let misses = nanos.iter().filter(|&&n| n as f64 > deadline_ns).count() as u64;
+    let mean = nanos.iter().map(|&n| n as f64).sum::<f64>() / nanos.len() as f64;
+    nanos.sort_unstable();
+    let pct = |p: f64| {
+        let i = ((p * nanos.len() as f64).ceil() as usize).clamp(1, nanos.len()) - 1;
+        nanos[i] as f64 / 1e3
+    };
+    Ok(Report {
+        sample_rate: rate,
+        block,
+        voices,
+        model: config.model.name(),
+        deadline_us: deadline_ns / 1e3,
+        p50_us: pct(0.5),
+        p99_us: pct(0.99),
+        p999_us: pct(0.999),
+        max_us: nanos[nanos.len() - 1] as f64 / 1e3,
+        misses,
+        blocks: nanos.len() as u64,
+        realtime_priority: realtime,
+        max_voices: None,
+        cpu_load_percent: 100.0 * mean / deadline_ns,
+        pinned: pinned && control_pinned,
+        swaps: shared.swaps.load(Ordering::Relaxed),
+        commands: shared.commands.load(Ordering::Relaxed),
+        meters,
+        faults,
+    })
+}
+
+/// Whether a run meets the real-time criterion: p99.9 under half the deadline, no misses.
+fn passes(r: &Report) -> bool {
+    r.p999_us < 0.5 * r.deadline_us && r.misses == 0
+}
+
+/// Doubles the voice count until the criterion fails, then bisects.
+fn find_max(
+    config: &VoiceConfig,
+    rate: f64,
+    block: usize,
+    seconds: f64,
+    quiet: bool,
+) -> Result<Report, CliError> {
+    let trial = |n: usize| -> Result<Report, CliError> {
+        let r = measure(config, rate, block, n, seconds, false)?;
+        if !quiet {
+            eprintln!(
+                "  {n:4} voices: p50 {:.1} µs, p99.9 {:.1} µs, max {:.1} µs, {} misses -> {}",
+                r.p50_us,
+                r.p999_us,
+                r.max_us,
+                r.misses,
+                if passes(&r) { "pass" } else { "fail" }
+            );
+        }
+        Ok(r)
+    };
+    let mut best: Option<Report> = None;
+    let mut lo = 0usize;
+    let mut hi = 0usize;
+    let mut n = 8usize;
+    loop {
+        let r = trial(n)?;
+        if passes(&r) {
+            lo = n;
+            best = Some(r);
+            n *= 2;
+            if n > 4096 {
+                break;
+            }
+        } else {
+            hi = n;
+            break;
+        }
+    }
+    if hi > 0 {
+        while hi - lo > (lo / 16).max(1) {
+            let mid = (lo + hi) / 2;
+            if mid == 0 {
+                break;
+            }
+            let r = trial(mid)?;
+            if passes(&r) {
+                lo = mid;
+                best = Some(r);
+            } else {
+                hi = mid;
+            }
+        }
+    }
+    let mut report = match best {
+        Some(r) => r,
+        None => trial(1)?,
+    };
+    report.max_voices = Some(lo);
+    Ok(report)
+}
