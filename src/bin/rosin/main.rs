@@ -10,6 +10,7 @@ mod render;
 mod rtcheck;
 mod schelleng;
 mod score;
+mod score_toml;
 mod waveforms;
 
 use clap::{Parser, Subcommand};
