@@ -1,0 +1,97 @@
+//! Stopping the string while it sounds: f0 glides and jumps make no click, and the voice's
+//! state stays within its memory budget (issue 2: at most 256 KiB per voice).
+
+mod common;
+
+use rosin::{Controls, FrictionModel, Voice, VoiceConfig};
+
+/// Largest sample-to-sample step of `x`.
+fn max_step(x: &[f32]) -> f32 {
+    x.windows(2)
+        .map(|w| (w[1] - w[0]).abs())
+        .fold(0.0, f32::max)
+}
+
+fn bowed_voice(model: FrictionModel) -> (Voice, Controls) {
+    let mut v = Voice::new(
+        &VoiceConfig {
+            model,
+            ..VoiceConfig::default()
+        },
+        48_000.0,
+    )
+    .unwrap();
+    let c = common::bowed(0.3, 0.1);
+    v.set_controls(&c);
+    let mut warm = vec![0.0f32; 24_000];
+    v.process(&mut warm);
+    (v, c)
+}
+
+#[test]
+fn glides_and_finger_jumps_do_not_click() {
+    for model in FrictionModel::ALL {
+        let (mut v, c) = bowed_voice(model);
+        let mut steady = vec![0.0f32; 9_600];
+        v.process(&mut steady);
+        let reference = max_step(&steady);
+        // A glide up a fifth over 0.5 s, set every 64-sample block, and back down.
+        let mut glide = vec![0.0f32; 48_000];
+        for (k, block) in glide.chunks_mut(64).enumerate() {
+            let x = k as f64 / 375.0; // 0 → 2 over the second
+            let semitones = 7.0 * if x < 1.0 { x } else { 2.0 - x };
+            v.set_controls(&Controls {
+                f0_hz: c.f0_hz * 2f64.powf(semitones / 12.0),
+                ..c
+            });
+            v.process(block);
+        }
+        // A finger put down at once: a whole tone up in one block (ramped over 1.33 ms).
+        v.set_controls(&Controls {
+            f0_hz: c.f0_hz * 2f64.powf(2.0 / 12.0),
+            ..c
+        });
+        let mut jump = vec![0.0f32; 4_800];
+        v.process(&mut jump);
+        assert!(glide.iter().chain(&jump).all(|x| x.is_finite()));
+        let (g, j) = (max_step(&glide), max_step(&jump));
+        eprintln!(
+            "{}: max step steady {reference:.4}, glide {g:.4}, jump {j:.4}",
+            model.name()
+        );
+        assert!(
+            g < 1.5 * reference,
+            "{}: glide step {g} vs steady {reference}",
+            model.name()
+        );
+        assert!(
+            j < 1.5 * reference,
+            "{}: jump step {j} vs steady {reference}",
+            model.name()
+        );
+        assert_eq!(v.fault_count(), 0);
+    }
+}
+
+#[test]
+fn voice_state_fits_in_256_kib() {
+    for model in FrictionModel::ALL {
+        for rate in [44_100.0, 48_000.0, 96_000.0, 192_000.0] {
+            let v = Voice::new(
+                &VoiceConfig {
+                    model,
+                    ..VoiceConfig::default()
+                },
+                rate,
+            )
+            .unwrap();
+            let bytes = v.state_bytes();
+            eprintln!("{} at {rate} Hz: {bytes} bytes", model.name());
+            assert!(
+                bytes <= 256 * 1024,
+                "{} at {rate} Hz: {bytes} bytes",
+                model.name()
+            );
+        }
+    }
+}
