@@ -1,1 +1,273 @@
-//! Rosin as a CLAP/VST3 instrument (work in progress: see issue 4).
+//! Rosin as a CLAP/VST3 instrument: a thin adapter from nice-plug to the [`rosin`] engine.
+//!
+//! - [`params`]: parameters, ids, display units; [`format`](mod@format): value ↔ text.
+//! - [`controllers`]: MIDI channel state and the default controller map (documented there).
+//! - [`voices`]: the fixed pool of 16 voices, note allocation, legato; [`slot`]: one voice and
+//!   its note (stroke, glide, vibrato, per-note expression → engine controls); [`notes`]: note ids,
+//!   wildcard patterns, the legato note stack.
+//! - [`envelope`]: the automatic bow stroke; [`strings`]: building the voices in `activate`.
+//! - `runtime`: the running instrument (pool, channels, control grid, gain ramp).
+//!
+//! Processing follows NIH-plug's `poly_mod_synth`: the host buffer is split at note events and
+//! on a grid of [`BLOCK_LEN`] samples counted from activation, and the controls of every voice
+//! are set with [`rosin::Voice::set_controls`] at each split that is an event or a grid point.
+//! Because control updates never happen at the host's own buffer boundaries, the output does not
+//! depend on how the host cuts its buffers. Nothing is allocated in `process` or `reset`.
+//!
+//! Changing the quality or an "Advanced" parameter needs new voices. That allocates, so it takes
+//! effect on the next activation; the plugin asks the host for one (`request_restart`).
+
+pub mod controllers;
+pub mod envelope;
+pub mod format;
+pub mod notes;
+pub mod params;
+mod runtime;
+pub mod slot;
+pub mod strings;
+pub mod voices;
+
+use nice_plug::midi::{Channel, Key, VoiceID};
+use nice_plug::prelude::*;
+use params::{RosinParams, VoiceMode};
+use runtime::Runtime;
+use std::sync::Arc;
+use strings::BuildKey;
+use voices::{NoteId, MAX_STACK, MAX_VOICES};
+
+pub use voices::BLOCK_LEN;
+/// Notes whose end is reported at the start of the next `process` call (after a `reset`).
+const PENDING_CAPACITY: usize = MAX_VOICES + MAX_STACK;
+
+/// The plugin.
+pub struct Rosin {
+    params: Arc<RosinParams>,
+    runtime: Option<Runtime>,
+    pending_ended: [Option<NoteId>; PENDING_CAPACITY],
+    restart_requested: bool,
+    voice_mode: VoiceMode,
+}
+
+impl Default for Rosin {
+    fn default() -> Self {
+        Self {
+            params: Arc::new(RosinParams::default()),
+            runtime: None,
+            pending_ended: [None; PENDING_CAPACITY],
+            restart_requested: false,
+            voice_mode: VoiceMode::Poly,
+        }
+    }
+}
+
+/// Tells the host that `note` ended, `timing` samples into the buffer. A full host queue loses
+/// the message (the host then learns it at its next voice-info query).
+fn send_ended(context: &mut impl ProcessContext<Rosin>, timing: u32, note: NoteId) {
+    let _ = context.try_send_event(NoteEvent::VoiceTerminated {
+        timing,
+        voice_id: note.voice_id.map_or(VoiceID::Wildcard, VoiceID::ID),
+        channel: Channel::Number(note.channel),
+        key: Key::Number(note.key),
+    });
+}
+
+impl Rosin {
+    /// Queues `note` to be reported as ended at the next `process` call.
+    fn defer_ended(pending: &mut [Option<NoteId>; PENDING_CAPACITY], note: NoteId) {
+        if let Some(slot) = pending.iter_mut().find(|p| p.is_none()) {
+            *slot = Some(note);
+        }
+    }
+}
+
+impl Plugin for Rosin {
+    const NAME: &'static str = "Rosin";
+    const VENDOR: &'static str = "Rosin";
+    const URL: &'static str = "";
+    const EMAIL: &'static str = "";
+    const VERSION: &'static str = env!("CARGO_PKG_VERSION");
+
+    const AUDIO_IO_LAYOUTS: &'static [AudioIOLayout] = &[
+        AudioIOLayout {
+            main_input_channels: None,
+            main_output_channels: NonZeroU32::new(2),
+            ..AudioIOLayout::const_default()
+        },
+        AudioIOLayout {
+            main_input_channels: None,
+            main_output_channels: NonZeroU32::new(1),
+            ..AudioIOLayout::const_default()
+        },
+    ];
+
+    const MIDI_INPUT: MidiConfig = MidiConfig::MidiCCs;
+    const SAMPLE_ACCURATE_AUTOMATION: bool = true;
+
+    type Editor = ();
+    type SysExMessage = ();
+    type BackgroundTask = ();
+
+    fn params(&self) -> Arc<dyn Params> {
+        self.params.clone()
+    }
+
+    fn activate(
+        &mut self,
+        _audio_io_layout: &AudioIOLayout,
+        buffer_config: &BufferConfig,
+        context: &mut impl ActivateContext<Self>,
+    ) -> bool {
+        let rate = f64::from(buffer_config.sample_rate);
+        let key = BuildKey::from_params(&self.params, rate);
+        if self.runtime.as_ref().is_none_or(|r| r.built != key) {
+            match strings::build_pool(&key) {
+                Ok(pool) => {
+                    if let Some(old) = self.runtime.as_mut() {
+                        old.pool
+                            .reset(&mut |n| Self::defer_ended(&mut self.pending_ended, n));
+                    }
+                    self.runtime = Some(Runtime::new(pool, key, &self.params));
+                }
+                Err(_) => return false,
+            }
+        }
+        self.restart_requested = false;
+        if let Some(rt) = &self.runtime {
+            context.set_latency_samples(rt.pool.latency_samples().round() as u32);
+        }
+        context.set_current_voice_capacity(MAX_VOICES as u32);
+        true
+    }
+
+    fn reset(&mut self) {
+        for p in [
+            &self.params.force,
+            &self.params.velocity,
+            &self.params.beta,
+            &self.params.vibrato_rate_hz,
+            &self.params.vibrato_depth_cents,
+            &self.params.attack_ms,
+            &self.params.release_ms,
+            &self.params.glide_ms,
+            &self.params.gain_db,
+        ] {
+            p.smoothed.reset(p.value());
+        }
+        let pending = &mut self.pending_ended;
+        if let Some(rt) = self.runtime.as_mut() {
+            rt.reset(&self.params, &mut |n| Self::defer_ended(pending, n));
+        }
+    }
+
+    fn process(
+        &mut self,
+        buffer: &mut Buffer,
+        _aux: &mut AuxiliaryBuffers,
+        context: &mut impl ProcessContext<Self>,
+    ) -> ProcessStatus {
+        for note in self.pending_ended.iter_mut().filter_map(Option::take) {
+            send_ended(context, 0, note);
+        }
+        let params = self.params.clone();
+        let Some(rt) = self.runtime.as_mut() else {
+            for channel in buffer.as_slice() {
+                channel.fill(0.0);
+            }
+            return ProcessStatus::Normal;
+        };
+        if !self.restart_requested && rt.built.differs_from_params(&params) {
+            self.restart_requested = true;
+            context.request_restart();
+        }
+        let mode = params.voice_mode.value();
+        if mode != self.voice_mode {
+            self.voice_mode = mode;
+            let capacity = match mode {
+                VoiceMode::Poly => MAX_VOICES as u32,
+                VoiceMode::MonoLegato => 1,
+            };
+            context.set_current_voice_capacity(capacity);
+        }
+
+        let num_samples = buffer.samples();
+        let outputs = buffer.as_slice();
+        let mut next_event = context.next_event();
+        let mut block_start = 0;
+        let mut mix = [0.0f32; BLOCK_LEN];
+        while block_start < num_samples {
+            let grid_offset = (rt.position % BLOCK_LEN as u64) as usize;
+            let to_grid = BLOCK_LEN - grid_offset;
+            let mut block_end = (block_start + to_grid).min(num_samples);
+            let event_now = next_event
+                .as_ref()
+                .is_some_and(|e| e.timing() as usize <= block_start);
+            let update = grid_offset == 0 || event_now;
+            let timing = block_start as u32;
+            if update {
+                rt.advance(&params, &mut |n| send_ended(context, timing, n));
+            }
+            while let Some(event) = next_event {
+                let t = event.timing() as usize;
+                if t <= block_start {
+                    rt.handle(event, &mut |n| send_ended(context, timing, n));
+                    next_event = context.next_event();
+                } else {
+                    if t < block_end {
+                        block_end = t;
+                    }
+                    break;
+                }
+            }
+            if update {
+                rt.apply(to_grid);
+            }
+
+            let len = block_end - block_start;
+            let block = &mut mix[..len];
+            rt.render(block);
+            for channel in outputs.iter_mut() {
+                channel[block_start..block_end].copy_from_slice(block);
+            }
+            block_start = block_end;
+        }
+        // Events past the end of the buffer (a misbehaving host) are applied now.
+        while let Some(event) = next_event {
+            let end = num_samples.saturating_sub(1) as u32;
+            rt.handle(event, &mut |n| send_ended(context, end, n));
+            next_event = context.next_event();
+        }
+
+        if rt.pool.active_count() > 0 {
+            ProcessStatus::KeepAlive
+        } else {
+            ProcessStatus::Normal
+        }
+    }
+}
+
+impl ClapPlugin for Rosin {
+    const CLAP_ID: &'static str = "org.rosin.bowed-string";
+    const CLAP_DESCRIPTION: Option<&'static str> =
+        Some("A physically modelled bowed string with Woodhouse's thermal friction model");
+    const CLAP_MANUAL_URL: Option<&'static str> = None;
+    const CLAP_SUPPORT_URL: Option<&'static str> = None;
+    const CLAP_FEATURES: &'static [ClapFeature] = &[
+        ClapFeature::Instrument,
+        ClapFeature::Synthesizer,
+        ClapFeature::Stereo,
+    ];
+    const CLAP_POLY_MODULATION_CONFIG: Option<PolyModulationConfig> = Some(PolyModulationConfig {
+        max_voice_capacity: MAX_VOICES as u32,
+        // A key played again on its channel re-bows the same string (its old note ends).
+        supports_overlapping_voices: false,
+    });
+}
+
+impl Vst3Plugin for Rosin {
+    const VST3_CLASS_ID: [u8; 16] = *b"RosinBowedString";
+    const VST3_SUBCATEGORIES: &'static [Vst3SubCategory] =
+        &[Vst3SubCategory::Instrument, Vst3SubCategory::Synth];
+}
+
+nice_export_clap!(Rosin);
+nice_export_vst3!(Rosin);

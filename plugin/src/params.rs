@@ -1,0 +1,342 @@
+//! The plugin's parameters: stable ids, ranges, display units and smoothing.
+//!
+//! Bow force, bow velocity and bow position are stored as *controller positions* in [0, 1] and
+//! mapped to SI values by [`rosin::expression`], the same functions that map MIDI controllers, so a
+//! parameter at position `x` and a controller at position `x` give the same SI control (and a
+//! MIDI file renders as the plugin plays). Their display text is in SI units (N, m/s, fraction of
+//! the string length). Hosts see every parameter normalised to [0, 1]; for these three the
+//! normalised value *is* the controller position, so the host's automation curve is logarithmic
+//! in force and in β, as the controllers are.
+//!
+//! Ids are stable: renaming a field is fine, changing an `#[id]` breaks saved projects.
+
+use crate::format::{
+    fixed_to_text, mapped_from_text, mapped_to_text, number_from_text, significant_to_text,
+};
+use nice_plug::prelude::*;
+use rosin::expression;
+use std::sync::Arc;
+
+/// Polyphonic-modulation id of the bow force (CLAP per-voice modulation).
+pub const FORCE_POLY_MOD_ID: u32 = 0;
+/// Polyphonic-modulation id of the bow velocity.
+pub const VELOCITY_POLY_MOD_ID: u32 = 1;
+/// Polyphonic-modulation id of the bow position β.
+pub const BETA_POLY_MOD_ID: u32 = 2;
+
+/// Default bow force (N): the MIDI renderer's automatic bow at the reference velocity, and the
+/// paper's Helmholtz operating point.
+pub const DEFAULT_FORCE_N: f64 = 0.3;
+/// Default bow speed (m/s), as the MIDI renderer's.
+pub const DEFAULT_VELOCITY_M_PER_S: f64 = 0.05;
+/// Default bow position β, as the MIDI renderer's.
+pub const DEFAULT_BETA: f64 = 0.1;
+/// Default vibrato rate (Hz), as the MIDI renderer's CC1 vibrato (middle of players' 4.5–7 Hz).
+pub const DEFAULT_VIBRATO_RATE_HZ: f32 = 5.5;
+/// Default pitch-bend range (semitones): the General MIDI default, as the MIDI renderer's.
+pub const DEFAULT_BEND_RANGE_SEMITONES: i32 = 2;
+/// Smoothing time of the continuous controls (ms).
+const SMOOTHING_MS: f32 = 20.0;
+/// Smoothing time of the output gain (ms).
+const GAIN_SMOOTHING_MS: f32 = 50.0;
+
+/// Which friction law the strings use (switched at run time without allocation).
+#[derive(Enum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ModelChoice {
+    /// Woodhouse's thermal model.
+    #[id = "thermal"]
+    #[name = "Thermal"]
+    Thermal,
+    /// The classic friction curve.
+    #[id = "curve"]
+    #[name = "Friction curve"]
+    Curve,
+}
+
+impl ModelChoice {
+    /// The engine's friction model.
+    pub fn model(self) -> rosin::FrictionModel {
+        match self {
+            ModelChoice::Thermal => rosin::FrictionModel::Thermal,
+            ModelChoice::Curve => rosin::FrictionModel::Curve,
+        }
+    }
+}
+
+/// How the bow follows the notes.
+#[derive(Enum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BowingMode {
+    /// Each note bows itself: force and speed rise over the attack (scaled by note velocity)
+    /// and fall over the release.
+    #[id = "automatic"]
+    #[name = "Automatic"]
+    Automatic,
+    /// The bow is on while a note is held; force and speed come only from the parameters and
+    /// controllers.
+    #[id = "continuous"]
+    #[name = "Continuous"]
+    Continuous,
+}
+
+/// Polyphony.
+#[derive(Enum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum VoiceMode {
+    /// Up to [`crate::voices::MAX_VOICES`] strings, oldest note stolen.
+    #[id = "poly"]
+    #[name = "Poly"]
+    Poly,
+    /// One string; a note played while another is held glides to the new pitch without a new
+    /// bow stroke.
+    #[id = "legato"]
+    #[name = "Mono legato"]
+    MonoLegato,
+}
+
+/// Internal simulation rate (applied when the plugin is next activated).
+#[derive(Enum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum QualityChoice {
+    /// About 48 kHz internal.
+    #[id = "draft"]
+    #[name = "Draft"]
+    Draft,
+    /// About 96 kHz internal.
+    #[id = "normal"]
+    #[name = "Normal"]
+    Normal,
+    /// About 192 kHz internal.
+    #[id = "high"]
+    #[name = "High"]
+    High,
+}
+
+impl QualityChoice {
+    /// The engine's quality.
+    pub fn quality(self) -> rosin::Quality {
+        match self {
+            QualityChoice::Draft => rosin::Quality::Draft,
+            QualityChoice::Normal => rosin::Quality::Normal,
+            QualityChoice::High => rosin::Quality::High,
+        }
+    }
+}
+
+/// Thermal-contact parameters. Changing them rebuilds the strings, which allocates, so they
+/// take effect when the plugin is next activated (the plugin asks the host to restart it).
+#[derive(Params)]
+pub struct AdvancedParams {
+    /// Contact radius at 1 N (µm); the preset's value is 250 µm.
+    #[id = "contact_radius"]
+    pub contact_radius_um: FloatParam,
+    /// Scale of the bow's friction coefficient relative to the calibration rig (dimensionless).
+    #[id = "mu_scale"]
+    pub mu_scale: FloatParam,
+}
+
+/// Every parameter of the plugin.
+#[derive(Params)]
+pub struct RosinParams {
+    /// Bow force, as a controller position (display: N, logarithmic 0.01–3 N).
+    #[id = "force"]
+    pub force: FloatParam,
+    /// Bow speed, as a controller position (display: m/s, linear 0–0.5 m/s).
+    #[id = "velocity"]
+    pub velocity: FloatParam,
+    /// Bow position β, as a controller position (display: fraction of the string length from
+    /// the bridge, logarithmic 0.02–0.4).
+    #[id = "beta"]
+    pub beta: FloatParam,
+    /// Friction law.
+    #[id = "model"]
+    pub model: EnumParam<ModelChoice>,
+    /// Automatic bow per note or continuous bowing.
+    #[id = "bowing"]
+    pub bowing: EnumParam<BowingMode>,
+    /// Bow attack time (ms) at the reference note velocity.
+    #[id = "attack"]
+    pub attack_ms: FloatParam,
+    /// Bow release time (ms).
+    #[id = "release"]
+    pub release_ms: FloatParam,
+    /// Vibrato rate (Hz).
+    #[id = "vib_rate"]
+    pub vibrato_rate_hz: FloatParam,
+    /// Vibrato depth (cents, peak), 0–50: the range of CC1.
+    #[id = "vib_depth"]
+    pub vibrato_depth_cents: FloatParam,
+    /// Legato glide time (ms).
+    #[id = "glide"]
+    pub glide_ms: FloatParam,
+    /// Poly or mono legato.
+    #[id = "voice_mode"]
+    pub voice_mode: EnumParam<VoiceMode>,
+    /// Pitch-bend range (semitones).
+    #[id = "bend_range"]
+    pub bend_range_semitones: IntParam,
+    /// Output gain (dB) applied to the bridge force (N): 0 dB is 1 N → full scale.
+    #[id = "gain"]
+    pub gain_db: FloatParam,
+    /// Internal rate (applied on the next activation).
+    #[id = "quality"]
+    pub quality: EnumParam<QualityChoice>,
+    /// Thermal-contact parameters (applied on the next activation).
+    #[nested(group = "Advanced")]
+    pub advanced: AdvancedParams,
+}
+
+/// A smoothed controller-position parameter displayed through `to_si`/`from_si`.
+fn controller_param(
+    name: &str,
+    default_si: f64,
+    to_si: fn(f64) -> f64,
+    from_si: fn(f64) -> f64,
+    unit: &'static str,
+    units: &'static [&'static str],
+    poly_mod_id: u32,
+) -> FloatParam {
+    FloatParam::new(
+        name,
+        from_si(default_si) as f32,
+        FloatRange::Linear { min: 0.0, max: 1.0 },
+    )
+    .with_smoother(SmoothingStyle::Linear(SMOOTHING_MS))
+    .with_unit(unit)
+    .with_value_to_string(mapped_to_text(to_si, 3))
+    .with_string_to_value(mapped_from_text(from_si, units))
+    .with_poly_modulation_id(poly_mod_id)
+}
+
+/// A smoothed time parameter (ms), skewed towards short times.
+fn time_param(name: &str, default_ms: f32, min_ms: f32, max_ms: f32) -> FloatParam {
+    FloatParam::new(
+        name,
+        default_ms,
+        FloatRange::Skewed {
+            min: min_ms,
+            max: max_ms,
+            factor: FloatRange::skew_factor(-2.0),
+        },
+    )
+    .with_smoother(SmoothingStyle::Linear(SMOOTHING_MS))
+    .with_unit(" ms")
+    .with_value_to_string(significant_to_text(3))
+    .with_string_to_value(number_from_text(&["ms"]))
+}
+
+impl Default for AdvancedParams {
+    fn default() -> Self {
+        let contact = rosin::ContactConfig::default();
+        Self {
+            contact_radius_um: FloatParam::new(
+                "Contact radius",
+                (contact.contact_radius_at_1n_m * 1e6) as f32,
+                FloatRange::Skewed {
+                    min: 50.0,
+                    max: 1000.0,
+                    factor: FloatRange::skew_factor(-1.0),
+                },
+            )
+            .with_unit(" µm")
+            .with_value_to_string(significant_to_text(3))
+            .with_string_to_value(number_from_text(&["µm", "um"])),
+            mu_scale: FloatParam::new(
+                "Friction scale",
+                contact.mu_scale as f32,
+                FloatRange::Skewed {
+                    min: 0.25,
+                    max: 4.0,
+                    factor: FloatRange::skew_factor(-1.0),
+                },
+            )
+            .with_value_to_string(significant_to_text(3))
+            .with_string_to_value(number_from_text(&["x"])),
+        }
+    }
+}
+
+impl Default for RosinParams {
+    fn default() -> Self {
+        Self {
+            force: controller_param(
+                "Bow force",
+                DEFAULT_FORCE_N,
+                expression::bow_force_n,
+                expression::unit_from_bow_force_n,
+                " N",
+                &["N"],
+                FORCE_POLY_MOD_ID,
+            ),
+            velocity: controller_param(
+                "Bow velocity",
+                DEFAULT_VELOCITY_M_PER_S,
+                expression::bow_velocity_m_per_s,
+                expression::unit_from_bow_velocity,
+                " m/s",
+                &["m/s"],
+                VELOCITY_POLY_MOD_ID,
+            ),
+            beta: controller_param(
+                "Bow position",
+                DEFAULT_BETA,
+                expression::beta,
+                expression::unit_from_beta,
+                "",
+                &[],
+                BETA_POLY_MOD_ID,
+            ),
+            model: EnumParam::new("Friction model", ModelChoice::Thermal),
+            bowing: EnumParam::new("Bowing", BowingMode::Automatic),
+            attack_ms: time_param("Attack", 60.0, 1.0, 2000.0),
+            release_ms: time_param("Release", 80.0, 1.0, 2000.0),
+            vibrato_rate_hz: FloatParam::new(
+                "Vibrato rate",
+                DEFAULT_VIBRATO_RATE_HZ,
+                FloatRange::Linear {
+                    min: 0.1,
+                    max: 12.0,
+                },
+            )
+            .with_smoother(SmoothingStyle::Linear(SMOOTHING_MS))
+            .with_unit(" Hz")
+            .with_value_to_string(fixed_to_text(2))
+            .with_string_to_value(number_from_text(&["Hz"])),
+            vibrato_depth_cents: FloatParam::new(
+                "Vibrato depth",
+                0.0,
+                FloatRange::Linear {
+                    min: 0.0,
+                    max: expression::VIBRATO_DEPTH_MAX_CENTS as f32,
+                },
+            )
+            .with_smoother(SmoothingStyle::Linear(SMOOTHING_MS))
+            .with_unit(" cents")
+            .with_value_to_string(fixed_to_text(1))
+            .with_string_to_value(number_from_text(&["cents", "ct"])),
+            glide_ms: time_param("Glide", 60.0, 0.0, 2000.0),
+            voice_mode: EnumParam::new("Voice mode", VoiceMode::Poly),
+            bend_range_semitones: IntParam::new(
+                "Pitch-bend range",
+                DEFAULT_BEND_RANGE_SEMITONES,
+                IntRange::Linear { min: 0, max: 48 },
+            )
+            .with_unit(" st")
+            .with_string_to_value(Arc::new(|text| {
+                crate::format::parse_number(text, &["st", "semitones"])
+                    .map(|v| v.round().clamp(f64::from(i32::MIN), f64::from(i32::MAX)) as i32)
+            })),
+            gain_db: FloatParam::new(
+                "Output gain",
+                0.0,
+                FloatRange::Linear {
+                    min: -60.0,
+                    max: 24.0,
+                },
+            )
+            .with_smoother(SmoothingStyle::Linear(GAIN_SMOOTHING_MS))
+            .with_unit(" dB")
+            .with_value_to_string(fixed_to_text(1))
+            .with_string_to_value(number_from_text(&["dB"])),
+            quality: EnumParam::new("Quality", QualityChoice::Normal),
+            advanced: AdvancedParams::default(),
+        }
+    }
+}

@@ -1,0 +1,329 @@
+//! The running instrument: the voice pool, the MIDI channels, the block settings read from the
+//! parameters, the sample clock of the control grid, and the output-gain ramp. Handles one note
+//! event or one block at a time; `process` in `lib.rs` does the splitting. No allocation.
+
+use crate::controllers::{self, ChannelAction, Channels, Moved};
+use crate::params::{RosinParams, BETA_POLY_MOD_ID, FORCE_POLY_MOD_ID, VELOCITY_POLY_MOD_ID};
+use crate::strings::BuildKey;
+use crate::voices::{NoteId, NoteMatch, Settings, VoicePool};
+use crate::Rosin;
+use nice_plug::midi::{Channel, Key, VoiceID};
+use nice_plug::prelude::*;
+
+/// Milliseconds per second.
+const MS_PER_S: f64 = 1000.0;
+/// Fastest vibrato accepted (Hz), as the MIDI renderer's limit; the parameter stops at 12 Hz,
+/// but a loaded state may hold any number.
+const MAX_VIBRATO_RATE_HZ: f64 = 20.0;
+/// Longest attack, release or glide accepted (s); the parameters stop at 2 s.
+const MAX_TIME_S: f64 = 10.0;
+
+/// The running instrument: voices and the state that goes with them.
+pub(crate) struct Runtime {
+    pub(crate) pool: VoicePool,
+    pub(crate) built: BuildKey,
+    pub(crate) channels: Channels,
+    pub(crate) settings: Settings,
+    /// Host samples since the last reset.
+    pub(crate) position: u64,
+    /// `position` at the last control update.
+    pub(crate) last_update: u64,
+    /// Parameter targets at the last update (force, velocity, β, vibrato depth), to tell when
+    /// the user moved one.
+    pub(crate) last_targets: [f32; 4],
+    /// Gain ramp of the current segment: from, to, samples done, segment length.
+    pub(crate) gain_from: f32,
+    pub(crate) gain_to: f32,
+    pub(crate) gain_done: u32,
+    pub(crate) gain_len: u32,
+    /// Smoothed gain at the last update, the target of the next segment.
+    pub(crate) gain_next: f32,
+}
+
+/// A smoothed value `steps` samples on (the current value for 0 steps).
+fn smoothed(param: &FloatParam, steps: u32) -> f64 {
+    let v = if steps == 0 {
+        param.smoothed.previous_value()
+    } else {
+        param.smoothed.next_step(steps)
+    };
+    f64::from(v)
+}
+
+/// The unmodulated targets of the controller-mapped parameters.
+fn targets(p: &RosinParams) -> [f32; 4] {
+    [
+        p.force.unmodulated_plain_value(),
+        p.velocity.unmodulated_plain_value(),
+        p.beta.unmodulated_plain_value(),
+        p.vibrato_depth_cents.unmodulated_plain_value(),
+    ]
+}
+
+/// `x` if finite, else `fallback` (a host may send NaN or infinite parameter values).
+fn finite_or(x: f64, fallback: f64) -> f64 {
+    if x.is_finite() {
+        x
+    } else {
+        fallback
+    }
+}
+
+/// The block settings from the parameters, their smoothers moved on by `steps` samples.
+/// Non-finite values fall back to `previous`.
+fn read_settings(p: &RosinParams, steps: u32, previous: &Settings) -> Settings {
+    let read = |param: &FloatParam, fallback: f64| finite_or(smoothed(param, steps), fallback);
+    let seconds = |param: &FloatParam, fallback_s: f64| {
+        finite_or(smoothed(param, steps) / MS_PER_S, fallback_s).clamp(0.0, MAX_TIME_S)
+    };
+    Settings {
+        force: read(&p.force, previous.force).clamp(0.0, 1.0),
+        velocity: read(&p.velocity, previous.velocity).clamp(0.0, 1.0),
+        beta: read(&p.beta, previous.beta).clamp(0.0, 1.0),
+        vibrato_rate_hz: read(&p.vibrato_rate_hz, previous.vibrato_rate_hz)
+            .clamp(0.0, MAX_VIBRATO_RATE_HZ),
+        vibrato_depth_cents: read(&p.vibrato_depth_cents, previous.vibrato_depth_cents)
+            .clamp(0.0, rosin::expression::VIBRATO_DEPTH_MAX_CENTS),
+        attack_s: seconds(&p.attack_ms, previous.attack_s),
+        release_s: seconds(&p.release_ms, previous.release_s),
+        glide_s: seconds(&p.glide_ms, previous.glide_s),
+        bend_range_semitones: f64::from(p.bend_range_semitones.value().clamp(0, 48)),
+        bowing: p.bowing.value(),
+        voice_mode: p.voice_mode.value(),
+        model: p.model.value().model(),
+    }
+}
+
+/// Linear output gain for `steps` samples on; non-finite values fall back to `previous`.
+fn read_gain(p: &RosinParams, steps: u32, previous: f32) -> f32 {
+    let db = smoothed(&p.gain_db, steps);
+    if db.is_finite() {
+        util::db_to_gain(db.clamp(-60.0, 24.0) as f32)
+    } else {
+        previous
+    }
+}
+
+/// The note an event names (wildcards become channel 0 / middle C).
+fn note_id(voice_id: VoiceID, channel: Channel, key: Key) -> NoteId {
+    NoteId {
+        voice_id: voice_id.id(),
+        channel: channel.number().unwrap_or(0),
+        key: key.number_or_middle_c(),
+    }
+}
+
+/// The notes an event addresses.
+fn pattern(voice_id: VoiceID, channel: Channel, key: Key) -> NoteMatch {
+    NoteMatch {
+        voice_id: voice_id.id(),
+        channel: channel.number(),
+        key: key.number(),
+    }
+}
+
+impl Runtime {
+    pub(crate) fn new(pool: VoicePool, built: BuildKey, params: &RosinParams) -> Self {
+        let gain = read_gain(params, 0, 1.0);
+        Self {
+            pool,
+            built,
+            channels: Channels::default(),
+            settings: read_settings(params, 0, &Settings::default()),
+            position: 0,
+            last_update: 0,
+            last_targets: targets(params),
+            gain_from: gain,
+            gain_to: gain,
+            gain_done: 0,
+            gain_len: 1,
+            gain_next: gain,
+        }
+    }
+
+    /// Back to the state after activation: voices silent, controllers at rest, time zero.
+    pub(crate) fn reset(&mut self, params: &RosinParams, ended: &mut impl FnMut(NoteId)) {
+        self.pool.reset(ended);
+        self.channels.reset();
+        self.settings = read_settings(params, 0, &Settings::default());
+        self.position = 0;
+        self.last_update = 0;
+        self.last_targets = targets(params);
+        let gain = read_gain(params, 0, 1.0);
+        self.gain_from = gain;
+        self.gain_to = gain;
+        self.gain_done = 0;
+        self.gain_len = 1;
+        self.gain_next = gain;
+    }
+
+    /// The gain reached so far in the current segment.
+    pub(crate) fn current_gain(&self) -> f32 {
+        let t = self.gain_done.min(self.gain_len) as f32 / self.gain_len as f32;
+        self.gain_from + (self.gain_to - self.gain_from) * t
+    }
+
+    /// Time moves on to `position`: smoothers, envelopes, glides, silent voices.
+    pub(crate) fn advance(&mut self, params: &RosinParams, ended: &mut impl FnMut(NoteId)) {
+        let steps = u32::try_from(self.position - self.last_update).unwrap_or(u32::MAX);
+        self.last_update = self.position;
+        self.settings = read_settings(params, steps, &self.settings);
+        self.gain_next = read_gain(params, steps, self.gain_next);
+        let gain = f64::from(self.current_gain());
+        let dt_s = f64::from(steps) / self.pool.sample_rate_hz();
+        self.pool.advance(dt_s, &self.settings, gain, ended);
+        let now = targets(params);
+        let changed = |i: usize| now[i].to_bits() != self.last_targets[i].to_bits();
+        let moved = Moved {
+            force: changed(0),
+            velocity: changed(1),
+            beta: changed(2),
+            vibrato: changed(3),
+        };
+        if moved.any() {
+            self.channels.release(&moved);
+        }
+        self.last_targets = now;
+    }
+
+    /// Sets the controls of every voice and starts a gain segment of `len` samples.
+    pub(crate) fn apply(&mut self, len: usize) {
+        self.pool.apply(&self.settings, &self.channels);
+        self.gain_from = self.current_gain();
+        self.gain_to = self.gain_next;
+        self.gain_done = 0;
+        self.gain_len = u32::try_from(len.max(1)).unwrap_or(u32::MAX);
+    }
+
+    /// Renders the voices into `block` (zeroed first) with the output gain ramp applied; at most
+    /// [`crate::BLOCK_LEN`] samples, within one grid segment.
+    pub(crate) fn render(&mut self, block: &mut [f32]) {
+        block.fill(0.0);
+        self.pool.render(block);
+        let step = (self.gain_to - self.gain_from) / self.gain_len as f32;
+        for y in block.iter_mut() {
+            self.gain_done = (self.gain_done + 1).min(self.gain_len);
+            let g = if self.gain_done == self.gain_len {
+                self.gain_to
+            } else {
+                self.gain_from + step * self.gain_done as f32
+            };
+            let v = *y * g;
+            // A product of normal numbers can still be subnormal: flush it.
+            *y = if v.abs() < f32::MIN_POSITIVE { 0.0 } else { v };
+        }
+        self.position += block.len() as u64;
+    }
+
+    /// Handles one note event.
+    pub(crate) fn handle(&mut self, event: PluginNoteEvent<Rosin>, ended: &mut impl FnMut(NoteId)) {
+        let s = self.settings;
+        match event {
+            NoteEvent::NoteOn {
+                voice_id,
+                channel,
+                key,
+                velocity,
+                ..
+            } => self
+                .pool
+                .note_on(note_id(voice_id, channel, key), velocity, &s, ended),
+            NoteEvent::NoteOff {
+                voice_id,
+                channel,
+                key,
+                ..
+            } => self
+                .pool
+                .note_off(pattern(voice_id, channel, key), &s, &self.channels, ended),
+            NoteEvent::Choke {
+                voice_id,
+                channel,
+                key,
+                ..
+            } => self.pool.choke(pattern(voice_id, channel, key), ended),
+            NoteEvent::PolyPressure {
+                voice_id,
+                channel,
+                key,
+                pressure,
+                ..
+            } => self
+                .pool
+                .note_pressure(pattern(voice_id, channel, key), pressure),
+            NoteEvent::PolyBrightness {
+                voice_id,
+                channel,
+                key,
+                brightness,
+                ..
+            } => self
+                .pool
+                .note_brightness(pattern(voice_id, channel, key), brightness),
+            NoteEvent::PolyExpression {
+                voice_id,
+                channel,
+                key,
+                expression,
+                ..
+            } => self
+                .pool
+                .note_expression(pattern(voice_id, channel, key), expression),
+            NoteEvent::PolyTuning {
+                voice_id,
+                channel,
+                key,
+                tuning,
+                ..
+            } => self
+                .pool
+                .note_tuning(pattern(voice_id, channel, key), tuning),
+            NoteEvent::PolyVolume {
+                voice_id,
+                channel,
+                key,
+                gain,
+                ..
+            } => self.pool.note_volume(pattern(voice_id, channel, key), gain),
+            NoteEvent::PolyModulation {
+                voice_id,
+                poly_modulation_id,
+                normalized_offset,
+                ..
+            } => {
+                let index = match poly_modulation_id {
+                    FORCE_POLY_MOD_ID => 0,
+                    VELOCITY_POLY_MOD_ID => 1,
+                    BETA_POLY_MOD_ID => 2,
+                    _ => return,
+                };
+                self.pool.modulate(voice_id, index, normalized_offset);
+            }
+            NoteEvent::MidiChannelPressure {
+                channel, pressure, ..
+            } => self.channels.channel_pressure(channel, pressure),
+            NoteEvent::MidiPitchBend { channel, value, .. } => {
+                self.channels.pitch_bend(channel, value)
+            }
+            NoteEvent::MidiCC {
+                channel, cc, value, ..
+            } => match self.channels.control_change(channel, cc, value) {
+                ChannelAction::None => {}
+                ChannelAction::PedalUp => self.pool.pedal_up(channel, &s, ended),
+                ChannelAction::AllNotesOff => {
+                    if cc == controllers::CC_ALL_SOUND_OFF {
+                        let all = NoteMatch {
+                            channel: Some(channel),
+                            ..NoteMatch::default()
+                        };
+                        self.pool.choke(all, ended);
+                    } else {
+                        self.pool.all_notes_off(channel, &s, ended);
+                    }
+                }
+            },
+            // Global values of poly-modulated parameters are read every block.
+            _ => {}
+        }
+    }
+}

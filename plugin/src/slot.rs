@@ -1,0 +1,298 @@
+//! One voice of the pool and the note it plays: its bow stroke, glide, vibrato and per-note
+//! expression, and the mapping of parameters and controllers to [`rosin::Controls`].
+//!
+//! A note stops the string at `note_to_f0_hz(key, bend)`; the bow then follows either the
+//! automatic stroke ([`BowEnvelope`]) or, in continuous mode, the parameters and controllers
+//! alone. After the bow lifts, the string rings until its output stays below
+//! [`SILENCE_THRESHOLD`] for [`SILENCE_HOLD_S`].
+
+use crate::controllers::{Channels, Overrides};
+use crate::envelope::BowEnvelope;
+use crate::notes::NoteId;
+use crate::params::{BowingMode, VoiceMode};
+use rosin::expression::{self, note_to_f0_hz};
+use rosin::{Controls, FrictionModel, Voice};
+
+/// Output level (after gain) below which a ringing string counts as silent: −80 dBFS.
+pub const SILENCE_THRESHOLD: f32 = 1e-4;
+/// How long a ringing string must stay below [`SILENCE_THRESHOLD`] before it is freed (s).
+pub const SILENCE_HOLD_S: f64 = 0.05;
+/// Note velocity (of 127) at which the automatic bow presses with the "Bow force" parameter and
+/// takes the "Attack" time, as in the MIDI renderer.
+pub const REFERENCE_NOTE_VELOCITY: f64 = 100.0;
+/// Range of the attack-time factor `REFERENCE_NOTE_VELOCITY / velocity`: harder notes start
+/// faster, down to half the attack time; soft notes take at most four times as long.
+pub const ATTACK_SCALE_RANGE: (f64, f64) = (0.5, 4.0);
+/// Cents per octave.
+const CENTS_PER_OCTAVE: f64 = 1200.0;
+
+/// Parameter values for one block, already in engine units where the mapping is fixed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Settings {
+    /// Bow force controller position, [0, 1].
+    pub force: f64,
+    /// Bow velocity controller position, [0, 1].
+    pub velocity: f64,
+    /// Bow position controller position, [0, 1].
+    pub beta: f64,
+    /// Vibrato rate (Hz).
+    pub vibrato_rate_hz: f64,
+    /// Vibrato depth (cents).
+    pub vibrato_depth_cents: f64,
+    /// Attack time at the reference velocity (s).
+    pub attack_s: f64,
+    /// Release time (s).
+    pub release_s: f64,
+    /// Legato glide time (s).
+    pub glide_s: f64,
+    /// Pitch-bend range (semitones).
+    pub bend_range_semitones: f64,
+    /// Bowing mode.
+    pub bowing: BowingMode,
+    /// Voice mode.
+    pub voice_mode: VoiceMode,
+    /// Friction law.
+    pub model: FrictionModel,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Self {
+            force: expression::unit_from_bow_force_n(crate::params::DEFAULT_FORCE_N),
+            velocity: expression::unit_from_bow_velocity(crate::params::DEFAULT_VELOCITY_M_PER_S),
+            beta: expression::unit_from_beta(crate::params::DEFAULT_BETA),
+            vibrato_rate_hz: f64::from(crate::params::DEFAULT_VIBRATO_RATE_HZ),
+            vibrato_depth_cents: 0.0,
+            attack_s: 0.06,
+            release_s: 0.08,
+            glide_s: 0.06,
+            bend_range_semitones: 2.0,
+            bowing: BowingMode::Automatic,
+            voice_mode: VoiceMode::Poly,
+            model: FrictionModel::Thermal,
+        }
+    }
+}
+
+/// What a voice is doing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Gate {
+    /// Not in use.
+    Free,
+    /// Key down.
+    Held,
+    /// Key up, held by the sustain pedal.
+    Pedal,
+    /// Bow lifting or lifted; the string rings.
+    Released,
+}
+
+/// One voice and the note it plays.
+#[derive(Debug, Clone)]
+pub(crate) struct Slot {
+    pub(crate) voice: Voice,
+    pub(crate) gate: Gate,
+    pub(crate) note: NoteId,
+    /// Note-on velocity in [0, 1].
+    pub(crate) velocity: f64,
+    /// Order of the note-on (larger is newer).
+    pub(crate) age: u64,
+    pub(crate) envelope: BowEnvelope,
+    /// Sounding key (semitones, fractional while gliding).
+    pub(crate) pitch: f64,
+    /// Key the glide heads for.
+    pub(crate) target_pitch: f64,
+    /// Glide speed (semitones/s); infinite jumps.
+    pub(crate) glide_rate: f64,
+    /// Per-note tuning (semitones).
+    pub(crate) tuning: f64,
+    /// Per-note expression overriding the channel and the parameters.
+    pub(crate) expression: Overrides,
+    /// CLAP polyphonic modulation offsets of force, velocity and β (controller positions).
+    pub(crate) modulation: [f64; 3],
+    /// Per-note gain (linear).
+    pub(crate) note_gain: f64,
+    /// Vibrato phase (rad).
+    pub(crate) vibrato_phase: f64,
+    /// Peak |output| since the last update.
+    pub(crate) peak: f32,
+    /// Time the ringing string has been silent (s).
+    pub(crate) quiet_s: f64,
+}
+
+impl Slot {
+    pub(crate) fn new(voice: Voice) -> Self {
+        Self {
+            voice,
+            gate: Gate::Free,
+            note: NoteId {
+                voice_id: None,
+                channel: 0,
+                key: 0,
+            },
+            velocity: 0.0,
+            age: 0,
+            envelope: BowEnvelope::default(),
+            pitch: 0.0,
+            target_pitch: 0.0,
+            glide_rate: f64::INFINITY,
+            tuning: 0.0,
+            expression: Overrides::default(),
+            modulation: [0.0; 3],
+            note_gain: 1.0,
+            vibrato_phase: 0.0,
+            peak: 0.0,
+            quiet_s: 0.0,
+        }
+    }
+
+    pub(crate) fn is_free(&self) -> bool {
+        self.gate == Gate::Free
+    }
+
+    pub(crate) fn is_gated(&self) -> bool {
+        matches!(self.gate, Gate::Held | Gate::Pedal)
+    }
+
+    /// Takes on a new note's identity (per-note state cleared).
+    pub(crate) fn adopt(&mut self, note: NoteId, velocity: f64, age: u64) {
+        self.note = note;
+        self.velocity = velocity;
+        self.age = age;
+        self.tuning = 0.0;
+        self.expression = Overrides::default();
+        self.modulation = [0.0; 3];
+        self.note_gain = 1.0;
+    }
+
+    /// Starts a bow stroke on `note`, the string stopped at once at its key.
+    pub(crate) fn start(&mut self, note: NoteId, velocity: f64, age: u64, s: &Settings) {
+        self.adopt(note, velocity, age);
+        self.gate = Gate::Held;
+        self.pitch = f64::from(note.key);
+        self.target_pitch = self.pitch;
+        self.glide_rate = f64::INFINITY;
+        self.vibrato_phase = 0.0;
+        self.quiet_s = 0.0;
+        self.envelope.start(attack_time_s(s, velocity));
+    }
+
+    /// Glides to `key` over the glide time.
+    pub(crate) fn glide_to(&mut self, key: u8, glide_s: f64) {
+        self.target_pitch = f64::from(key);
+        let distance = (self.target_pitch - self.pitch).abs();
+        self.glide_rate = if glide_s > 0.0 && glide_s.is_finite() {
+            distance / glide_s
+        } else {
+            f64::INFINITY
+        };
+    }
+
+    pub(crate) fn release(&mut self, s: &Settings) {
+        self.gate = Gate::Released;
+        self.quiet_s = 0.0;
+        let release_s = match s.bowing {
+            BowingMode::Automatic => s.release_s,
+            BowingMode::Continuous => 0.0,
+        };
+        self.envelope.release(release_s);
+    }
+
+    /// Silences the voice and frees it (no allocation).
+    pub(crate) fn free(&mut self) {
+        self.voice.reset();
+        self.gate = Gate::Free;
+        self.envelope.reset();
+        self.peak = 0.0;
+        self.quiet_s = 0.0;
+    }
+
+    /// Moves time on by `dt_s`; returns whether the ringing string fell silent.
+    pub(crate) fn advance(&mut self, dt_s: f64, s: &Settings, output_gain: f64) -> bool {
+        if self.is_free() {
+            return false;
+        }
+        self.envelope.advance(dt_s);
+        if self.pitch != self.target_pitch {
+            let step = self.glide_rate * dt_s;
+            let gap = self.target_pitch - self.pitch;
+            self.pitch = if !(step < gap.abs()) {
+                self.target_pitch
+            } else {
+                self.pitch + step.copysign(gap)
+            };
+        }
+        let phase = self.vibrato_phase + std::f64::consts::TAU * s.vibrato_rate_hz * dt_s;
+        self.vibrato_phase = if phase.is_finite() {
+            phase % std::f64::consts::TAU
+        } else {
+            0.0
+        };
+        let loud =
+            f64::from(self.peak) * output_gain * self.note_gain >= f64::from(SILENCE_THRESHOLD);
+        self.peak = 0.0;
+        if self.gate == Gate::Released && self.envelope.is_off() && !loud {
+            self.quiet_s += dt_s;
+        } else {
+            self.quiet_s = 0.0;
+        }
+        self.quiet_s >= SILENCE_HOLD_S
+    }
+
+    /// The controls for this block.
+    pub(crate) fn controls(&self, s: &Settings, channels: &Channels) -> Controls {
+        let ch = channels.get(self.note.channel);
+        let offset = |x: f64, i: usize| (x + self.modulation[i]).clamp(0.0, 1.0);
+        let pressure = self.expression.force.or(ch.overrides.force);
+        let mut force_n = expression::bow_force_n(offset(pressure.unwrap_or(s.force), 0));
+        let level = match s.bowing {
+            BowingMode::Automatic => {
+                if pressure.is_none() {
+                    force_n *= self.velocity * 127.0 / REFERENCE_NOTE_VELOCITY;
+                }
+                self.envelope.level()
+            }
+            BowingMode::Continuous => {
+                if self.is_gated() {
+                    1.0
+                } else {
+                    self.envelope.level()
+                }
+            }
+        };
+        let velocity = self
+            .expression
+            .velocity
+            .or(ch.overrides.velocity)
+            .unwrap_or(s.velocity);
+        let beta = self.expression.beta.or(ch.overrides.beta).unwrap_or(s.beta);
+        let depth_cents = ch
+            .overrides
+            .vibrato
+            .map_or(s.vibrato_depth_cents, expression::vibrato_depth_cents);
+        let vibrato = (depth_cents * self.vibrato_phase.sin() / CENTS_PER_OCTAVE).exp2();
+        let bend = ch.bend * s.bend_range_semitones + self.tuning;
+        Controls {
+            bow_force_n: force_n * level,
+            bow_velocity_m_per_s: expression::bow_velocity_m_per_s(offset(velocity, 1)) * level,
+            beta: expression::beta(offset(beta, 2)),
+            f0_hz: note_to_f0_hz(self.pitch, bend) * vibrato,
+            bow_on: !self.is_free() && level > 0.0,
+        }
+    }
+}
+
+/// The attack time of a note of `velocity` ∈ [0, 1].
+fn attack_time_s(s: &Settings, velocity: f64) -> f64 {
+    match s.bowing {
+        BowingMode::Continuous => 0.0,
+        BowingMode::Automatic => {
+            let scale = if velocity > 0.0 {
+                REFERENCE_NOTE_VELOCITY / (velocity * 127.0)
+            } else {
+                ATTACK_SCALE_RANGE.1
+            };
+            s.attack_s * scale.clamp(ATTACK_SCALE_RANGE.0, ATTACK_SCALE_RANGE.1)
+        }
+    }
+}

@@ -1,0 +1,591 @@
+//! The voice pool: a fixed set of [`rosin::Voice`]s, note allocation with oldest-note stealing,
+//! mono legato and per-note expression.
+//!
+//! Every note that starts is reported as ended exactly once: when its voice falls silent and is
+//! freed, or is stolen, choked or reset, or (mono legato) when the note leaves the note stack.
+//! Nothing here allocates after [`VoicePool::new`].
+
+use crate::controllers::Channels;
+pub use crate::notes::{NoteId, NoteMatch, MAX_STACK};
+use crate::notes::{NoteStack, Stacked};
+use crate::params::VoiceMode;
+pub use crate::slot::Settings;
+use crate::slot::{Gate, Slot};
+use rosin::{FrictionModel, Voice};
+
+/// Number of voices.
+pub const MAX_VOICES: usize = 16;
+/// Longest internal block (host samples): controls are set at least this often.
+pub const BLOCK_LEN: usize = 64;
+/// Highest MIDI key.
+const MAX_KEY: u8 = 127;
+
+/// The fixed pool of voices.
+#[derive(Debug, Clone)]
+pub struct VoicePool {
+    slots: Vec<Slot>,
+    next_age: u64,
+    /// The voice of mono legato, if one is sounding.
+    mono: Option<usize>,
+    stack: NoteStack,
+    sample_rate_hz: f64,
+    model: FrictionModel,
+}
+
+impl VoicePool {
+    /// A pool of the given voices (normally [`MAX_VOICES`]) at `sample_rate_hz`. Allocates.
+    pub fn new(voices: Vec<Voice>, sample_rate_hz: f64) -> Self {
+        Self {
+            slots: voices.into_iter().map(Slot::new).collect(),
+            next_age: 0,
+            mono: None,
+            stack: NoteStack::new(),
+            sample_rate_hz,
+            model: FrictionModel::Thermal,
+        }
+    }
+
+    /// Host rate (Hz).
+    pub fn sample_rate_hz(&self) -> f64 {
+        self.sample_rate_hz
+    }
+
+    /// Number of voices in use.
+    pub fn active_count(&self) -> usize {
+        self.slots.iter().filter(|s| !s.is_free()).count()
+    }
+
+    /// Total number of blow-ups the voices recovered from.
+    pub fn fault_count(&self) -> u64 {
+        self.slots.iter().map(|s| s.voice.fault_count()).sum()
+    }
+
+    /// Output latency of the voices (host samples).
+    pub fn latency_samples(&self) -> f64 {
+        self.slots
+            .first()
+            .map_or(0.0, |s| s.voice.latency_samples())
+    }
+
+    /// Frees every voice and forgets every note, reporting each to `ended`.
+    pub fn reset(&mut self, ended: &mut impl FnMut(NoteId)) {
+        while let Some(item) = self.stack.pop() {
+            ended(item.note);
+        }
+        for slot in &mut self.slots {
+            if !slot.is_free() {
+                ended(slot.note);
+            }
+            slot.free();
+        }
+        self.mono = None;
+    }
+
+    /// The slot a new note takes: a free one, else the oldest released one, else the oldest.
+    fn allocate(&self) -> usize {
+        if let Some(i) = self.slots.iter().position(Slot::is_free) {
+            return i;
+        }
+        let oldest = |released: bool| {
+            self.slots
+                .iter()
+                .enumerate()
+                .filter(|(_, s)| !released || s.gate == Gate::Released)
+                .min_by_key(|(_, s)| s.age)
+                .map(|(i, _)| i)
+        };
+        oldest(true).or_else(|| oldest(false)).unwrap_or(0)
+    }
+
+    fn next_age(&mut self) -> u64 {
+        self.next_age += 1;
+        self.next_age
+    }
+
+    /// A note-on. `velocity` ∈ [0, 1]; out-of-range keys are clamped.
+    pub fn note_on(
+        &mut self,
+        note: NoteId,
+        velocity: f32,
+        s: &Settings,
+        ended: &mut impl FnMut(NoteId),
+    ) {
+        if self.slots.is_empty() {
+            ended(note);
+            return;
+        }
+        let note = NoteId {
+            key: note.key.min(MAX_KEY),
+            channel: note.channel % crate::controllers::CHANNELS as u8,
+            ..note
+        };
+        let velocity = f64::from(velocity);
+        let velocity = if velocity.is_finite() {
+            velocity.clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let age = self.next_age();
+        if s.voice_mode == VoiceMode::MonoLegato {
+            if let Some(i) = self.mono {
+                let slot = &mut self.slots[i];
+                if slot.is_gated() {
+                    // Legato: the sounding note goes on the stack, the string glides.
+                    let previous = Stacked {
+                        note: slot.note,
+                        velocity: slot.velocity,
+                        pedal: slot.gate == Gate::Pedal,
+                    };
+                    slot.adopt(note, velocity, age);
+                    slot.gate = Gate::Held;
+                    slot.glide_to(note.key, s.glide_s);
+                    if let Some(dropped) = self.stack.push(previous) {
+                        ended(dropped.note);
+                    }
+                    return;
+                }
+                if !slot.is_free() {
+                    ended(slot.note);
+                }
+                slot.start(note, velocity, age, s);
+                return;
+            }
+        }
+        // A key already sounding on this channel is bowed again on the same string.
+        let same = self.slots.iter().position(|sl| {
+            !sl.is_free() && sl.note.channel == note.channel && sl.note.key == note.key
+        });
+        let i = same.unwrap_or_else(|| self.allocate());
+        let slot = &mut self.slots[i];
+        if !slot.is_free() {
+            ended(slot.note);
+            if self.mono == Some(i) {
+                while let Some(item) = self.stack.pop() {
+                    ended(item.note);
+                }
+            }
+        }
+        slot.start(note, velocity, age, s);
+        self.mono = (s.voice_mode == VoiceMode::MonoLegato).then_some(i);
+    }
+
+    /// A note-off for the notes matching `pattern`. `sustain` tells, per channel, whether the
+    /// pedal is down.
+    pub fn note_off(
+        &mut self,
+        pattern: NoteMatch,
+        s: &Settings,
+        channels: &Channels,
+        ended: &mut impl FnMut(NoteId),
+    ) {
+        // Stacked (silent) notes of mono legato leave the stack.
+        let mut k = 0;
+        while let Some(item) = self.stack.get(k).copied() {
+            if pattern.matches(&item.note) {
+                if channels.get(item.note.channel).sustain {
+                    if let Some(it) = self.stack.get_mut(k) {
+                        it.pedal = true;
+                    }
+                } else {
+                    self.stack.remove(k);
+                    ended(item.note);
+                    continue;
+                }
+            }
+            k += 1;
+        }
+        for i in 0..self.slots.len() {
+            let slot = &self.slots[i];
+            if slot.gate != Gate::Held || !pattern.matches(&slot.note) {
+                continue;
+            }
+            if channels.get(slot.note.channel).sustain {
+                self.slots[i].gate = Gate::Pedal;
+            } else {
+                self.end_note(i, s, ended);
+            }
+        }
+    }
+
+    /// The note of slot `i` ends (key up, pedal up): mono legato returns to the last held
+    /// note, otherwise the bow lifts.
+    fn end_note(&mut self, i: usize, s: &Settings, ended: &mut impl FnMut(NoteId)) {
+        if self.mono == Some(i) {
+            if let Some(back) = self.stack.pop() {
+                let slot = &mut self.slots[i];
+                ended(slot.note);
+                let age = slot.age;
+                slot.adopt(back.note, back.velocity, age);
+                slot.gate = if back.pedal { Gate::Pedal } else { Gate::Held };
+                slot.glide_to(back.note.key, s.glide_s);
+                return;
+            }
+        }
+        self.slots[i].release(s);
+    }
+
+    /// The sustain pedal of `channel` went up.
+    pub fn pedal_up(&mut self, channel: u8, s: &Settings, ended: &mut impl FnMut(NoteId)) {
+        let mut k = 0;
+        while let Some(item) = self.stack.get(k).copied() {
+            if item.pedal && item.note.channel == channel {
+                self.stack.remove(k);
+                ended(item.note);
+            } else {
+                k += 1;
+            }
+        }
+        for i in 0..self.slots.len() {
+            if self.slots[i].gate == Gate::Pedal && self.slots[i].note.channel == channel {
+                self.end_note(i, s, ended);
+            }
+        }
+    }
+
+    /// Ends every note of `channel` as if its keys and pedal were released.
+    pub fn all_notes_off(&mut self, channel: u8, s: &Settings, ended: &mut impl FnMut(NoteId)) {
+        let pattern = NoteMatch {
+            channel: Some(channel),
+            ..NoteMatch::default()
+        };
+        while let Some(k) = (0..self.stack.len).find(|&k| {
+            self.stack
+                .get(k)
+                .is_some_and(|it| pattern.matches(&it.note))
+        }) {
+            if let Some(item) = self.stack.remove(k) {
+                ended(item.note);
+            }
+        }
+        for slot in &mut self.slots {
+            if slot.is_gated() && pattern.matches(&slot.note) {
+                slot.release(s);
+            }
+        }
+    }
+
+    /// Silences the matching notes at once (choke, all sound off).
+    pub fn choke(&mut self, pattern: NoteMatch, ended: &mut impl FnMut(NoteId)) {
+        while let Some(k) = (0..self.stack.len).find(|&k| {
+            self.stack
+                .get(k)
+                .is_some_and(|it| pattern.matches(&it.note))
+        }) {
+            if let Some(item) = self.stack.remove(k) {
+                ended(item.note);
+            }
+        }
+        for (i, slot) in self.slots.iter_mut().enumerate() {
+            if !slot.is_free() && pattern.matches(&slot.note) {
+                ended(slot.note);
+                slot.free();
+                if self.mono == Some(i) {
+                    self.mono = None;
+                }
+            }
+        }
+    }
+
+    /// Applies `f` to every sounding voice whose note matches `pattern`.
+    fn for_matching(&mut self, pattern: NoteMatch, mut f: impl FnMut(&mut Slot)) {
+        for slot in &mut self.slots {
+            if !slot.is_free() && pattern.matches(&slot.note) {
+                f(slot);
+            }
+        }
+    }
+
+    /// Per-note pressure in [0, 1] → bow force.
+    pub fn note_pressure(&mut self, pattern: NoteMatch, pressure: f32) {
+        let x = crate::controllers::unit(pressure);
+        self.for_matching(pattern, |s| s.expression.force = Some(x));
+    }
+
+    /// Per-note brightness in [0, 1] → bow position β.
+    pub fn note_brightness(&mut self, pattern: NoteMatch, brightness: f32) {
+        let x = crate::controllers::unit(brightness);
+        self.for_matching(pattern, |s| s.expression.beta = Some(x));
+    }
+
+    /// Per-note expression in [0, 1] → bow velocity.
+    pub fn note_expression(&mut self, pattern: NoteMatch, expression: f32) {
+        let x = crate::controllers::unit(expression);
+        self.for_matching(pattern, |s| s.expression.velocity = Some(x));
+    }
+
+    /// Per-note tuning (semitones, clamped to ±128 as CLAP specifies).
+    pub fn note_tuning(&mut self, pattern: NoteMatch, semitones: f32) {
+        let t = f64::from(semitones);
+        let t = if t.is_finite() {
+            t.clamp(-128.0, 128.0)
+        } else {
+            0.0
+        };
+        self.for_matching(pattern, |s| s.tuning = t);
+    }
+
+    /// Per-note gain (linear, 0–4 as CLAP specifies).
+    pub fn note_volume(&mut self, pattern: NoteMatch, gain: f32) {
+        let g = f64::from(gain);
+        let g = if g.is_finite() {
+            g.clamp(0.0, 4.0)
+        } else {
+            1.0
+        };
+        self.for_matching(pattern, |s| s.note_gain = g);
+    }
+
+    /// CLAP polyphonic modulation of parameter `index` (0 force, 1 velocity, 2 β) of the voice
+    /// playing note id `voice_id`, as a normalised offset.
+    pub fn modulate(&mut self, voice_id: i32, index: usize, normalized_offset: f32) {
+        let offset = f64::from(normalized_offset);
+        let offset = if offset.is_finite() {
+            offset.clamp(-1.0, 1.0)
+        } else {
+            0.0
+        };
+        for slot in &mut self.slots {
+            let id = slot
+                .note
+                .voice_id
+                .unwrap_or_else(|| slot.note.fallback_id());
+            if !slot.is_free() && id == voice_id {
+                if let Some(m) = slot.modulation.get_mut(index) {
+                    *m = offset;
+                }
+            }
+        }
+    }
+
+    /// Moves every voice on by `dt_s` seconds (envelopes, glides, vibrato) and frees the
+    /// strings that fell silent. `output_gain` is the linear gain after the voices.
+    pub fn advance(
+        &mut self,
+        dt_s: f64,
+        s: &Settings,
+        output_gain: f64,
+        ended: &mut impl FnMut(NoteId),
+    ) {
+        if s.voice_mode == VoiceMode::Poly {
+            // Leaving mono legato: the stacked notes are over.
+            while let Some(item) = self.stack.pop() {
+                ended(item.note);
+            }
+            self.mono = None;
+        }
+        for (i, slot) in self.slots.iter_mut().enumerate() {
+            if slot.advance(dt_s, s, output_gain) {
+                ended(slot.note);
+                slot.free();
+                if self.mono == Some(i) {
+                    self.mono = None;
+                }
+            }
+        }
+    }
+
+    /// Sets every voice's controls for the coming block.
+    pub fn apply(&mut self, s: &Settings, channels: &Channels) {
+        let switch = s.model != self.model;
+        self.model = s.model;
+        for slot in &mut self.slots {
+            if switch {
+                slot.voice.set_model(s.model);
+            }
+            if !slot.is_free() {
+                let controls = slot.controls(s, channels);
+                slot.voice.set_controls(&controls);
+            }
+        }
+    }
+
+    /// Sets the friction law of every voice (no allocation).
+    pub fn set_model(&mut self, model: FrictionModel) {
+        self.model = model;
+        for slot in &mut self.slots {
+            slot.voice.set_model(model);
+        }
+    }
+
+    /// Adds the sounding voices into `out` (at most [`BLOCK_LEN`] samples; longer slices are
+    /// rendered in pieces).
+    pub fn render(&mut self, out: &mut [f32]) {
+        let mut scratch = [0.0f32; BLOCK_LEN];
+        for chunk in out.chunks_mut(BLOCK_LEN) {
+            let buf = &mut scratch[..chunk.len()];
+            for slot in self.slots.iter_mut().filter(|s| !s.is_free()) {
+                slot.voice.process(buf);
+                let gain = slot.note_gain as f32;
+                let mut peak = slot.peak;
+                for (y, &x) in chunk.iter_mut().zip(buf.iter()) {
+                    peak = peak.max(x.abs());
+                    *y += x * gain;
+                }
+                slot.peak = peak;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rosin::expression::note_to_f0_hz;
+    use rosin::VoiceConfig;
+
+    fn pool(n: usize) -> VoicePool {
+        let cfg = VoiceConfig {
+            quality: Some(rosin::Quality::Draft),
+            ..VoiceConfig::default()
+        };
+        let voices = (0..n)
+            .map(|_| Voice::new(&cfg, 48_000.0).unwrap())
+            .collect();
+        VoicePool::new(voices, 48_000.0)
+    }
+
+    fn note(id: i32, key: u8) -> NoteId {
+        NoteId {
+            voice_id: Some(id),
+            channel: 0,
+            key,
+        }
+    }
+
+    fn key(k: u8) -> NoteMatch {
+        NoteMatch {
+            key: Some(k),
+            ..NoteMatch::default()
+        }
+    }
+
+    #[test]
+    fn oldest_note_is_stolen_and_reported() {
+        let mut p = pool(2);
+        let s = Settings::default();
+        let mut ended = Vec::new();
+        p.note_on(note(1, 50), 0.8, &s, &mut |n| ended.push(n));
+        p.note_on(note(2, 52), 0.8, &s, &mut |n| ended.push(n));
+        assert!(ended.is_empty());
+        p.note_on(note(3, 54), 0.8, &s, &mut |n| ended.push(n));
+        assert_eq!(ended, vec![note(1, 50)]);
+        // A released voice is stolen before an older held one.
+        p.note_off(key(54), &s, &Channels::default(), &mut |n| ended.push(n));
+        p.note_on(note(4, 55), 0.8, &s, &mut |n| ended.push(n));
+        assert_eq!(ended, vec![note(1, 50), note(3, 54)]);
+        assert_eq!(p.active_count(), 2);
+    }
+
+    #[test]
+    fn released_voice_rings_then_is_freed() {
+        let mut p = pool(1);
+        let s = Settings {
+            release_s: 0.01,
+            ..Settings::default()
+        };
+        let ch = Channels::default();
+        let mut ended = Vec::new();
+        p.note_on(note(7, 50), 0.8, &s, &mut |n| ended.push(n));
+        let mut out = [0.0f32; BLOCK_LEN];
+        let dt = BLOCK_LEN as f64 / 48_000.0;
+        for _ in 0..750 {
+            p.advance(dt, &s, 1.0, &mut |n| ended.push(n));
+            p.apply(&s, &ch);
+            out.fill(0.0);
+            p.render(&mut out);
+        }
+        assert!(out.iter().any(|&x| x.abs() > 1e-3), "the note sounds");
+        p.note_off(NoteMatch::default(), &s, &ch, &mut |n| ended.push(n));
+        let mut blocks = 0;
+        while p.active_count() > 0 {
+            p.advance(dt, &s, 1.0, &mut |n| ended.push(n));
+            p.apply(&s, &ch);
+            out.fill(0.0);
+            p.render(&mut out);
+            blocks += 1;
+            assert!(
+                blocks < 48_000 * 30 / BLOCK_LEN,
+                "the voice is freed in 30 s"
+            );
+        }
+        assert!(blocks > 10, "it rings after the bow lifts");
+        assert_eq!(ended, vec![note(7, 50)]);
+    }
+
+    #[test]
+    fn legato_glides_and_returns() {
+        let mut p = pool(4);
+        let s = Settings {
+            voice_mode: VoiceMode::MonoLegato,
+            glide_s: 0.1,
+            ..Settings::default()
+        };
+        let ch = Channels::default();
+        let mut ended = Vec::new();
+        p.note_on(note(1, 50), 0.8, &s, &mut |n| ended.push(n));
+        p.note_on(note(2, 62), 0.8, &s, &mut |n| ended.push(n));
+        assert_eq!(p.active_count(), 1);
+        p.advance(0.05, &s, 1.0, &mut |n| ended.push(n));
+        let c = p.slots[p.mono.unwrap()].controls(&s, &ch);
+        assert!(
+            (c.f0_hz - note_to_f0_hz(56.0, 0.0)).abs() < 1e-9,
+            "{}",
+            c.f0_hz
+        );
+        p.note_off(key(62), &s, &ch, &mut |n| ended.push(n));
+        assert_eq!(ended, vec![note(2, 62)]);
+        assert_eq!(p.slots[p.mono.unwrap()].note, note(1, 50));
+        p.note_off(key(50), &s, &ch, &mut |n| ended.push(n));
+        assert_eq!(p.slots[0].gate, Gate::Released);
+        p.reset(&mut |n| ended.push(n));
+        assert_eq!(ended, vec![note(2, 62), note(1, 50)]);
+    }
+
+    #[test]
+    fn sustain_holds_until_pedal_up() {
+        let mut p = pool(2);
+        let s = Settings::default();
+        let mut ch = Channels::default();
+        let mut ended = Vec::new();
+        ch.control_change(0, 64, 1.0);
+        p.note_on(note(1, 50), 0.8, &s, &mut |n| ended.push(n));
+        p.note_off(key(50), &s, &ch, &mut |n| ended.push(n));
+        assert_eq!(p.slots[0].gate, Gate::Pedal);
+        p.pedal_up(0, &s, &mut |n| ended.push(n));
+        assert_eq!(p.slots[0].gate, Gate::Released);
+    }
+
+    #[test]
+    fn wildcards_and_unknown_notes() {
+        let mut p = pool(3);
+        let s = Settings::default();
+        let ch = Channels::default();
+        let mut ended = Vec::new();
+        p.note_off(key(40), &s, &ch, &mut |n| ended.push(n));
+        p.choke(NoteMatch::default(), &mut |n| ended.push(n));
+        assert!(ended.is_empty());
+        p.note_on(note(1, 50), 0.8, &s, &mut |n| ended.push(n));
+        p.note_on(note(2, 51), 0.8, &s, &mut |n| ended.push(n));
+        p.note_off(NoteMatch::default(), &s, &ch, &mut |n| ended.push(n));
+        assert!(p.slots.iter().all(|s| s.gate != Gate::Held));
+        p.choke(NoteMatch::default(), &mut |n| ended.push(n));
+        assert_eq!(p.active_count(), 0);
+        assert_eq!(ended.len(), 2);
+    }
+
+    #[test]
+    fn velocity_scales_the_automatic_force() {
+        let mut p = pool(1);
+        let s = Settings {
+            attack_s: 0.0,
+            ..Settings::default()
+        };
+        let ch = Channels::default();
+        p.note_on(note(1, 50), 100.0 / 127.0, &s, &mut |_| {});
+        let c = p.slots[0].controls(&s, &ch);
+        assert!((c.bow_force_n - crate::params::DEFAULT_FORCE_N).abs() < 1e-6);
+        assert!((c.bow_velocity_m_per_s - crate::params::DEFAULT_VELOCITY_M_PER_S).abs() < 1e-9);
+        assert!((c.beta - crate::params::DEFAULT_BETA).abs() < 1e-9);
+        assert!(c.bow_on);
+    }
+}
