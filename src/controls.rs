@@ -121,6 +121,15 @@ impl Ramp {
     pub fn value(&self) -> f64 {
         self.value
     }
+    /// Change per step while moving (0 at rest).
+    #[inline]
+    pub fn step(&self) -> f64 {
+        if self.remaining > 0 {
+            self.step
+        } else {
+            0.0
+        }
+    }
     /// Whether the value is still moving.
     #[inline]
     pub fn is_moving(&self) -> bool {

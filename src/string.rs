@@ -24,13 +24,17 @@ use crate::friction_curve::FrictionCurve;
 use crate::thermal::{ThermalCoefficients, ThermalContact};
 use crate::waveguide::Waveguide;
 
-/// Internal samples between checks for a filter redesign while f0 or β move (the delays follow
-/// every sample, so the pitch is always exact up to the filters' phase delays).
-pub const DESIGN_INTERVAL: u32 = 32;
+/// Time between checks for a filter redesign while f0 or β move (s); the delays follow every
+/// sample, so the pitch is always exact up to the filters' phase delays.
+pub const DESIGN_INTERVAL_S: f64 = 1.0 / 1500.0;
 /// A moving f0 triggers a redesign once it has moved this far (relative) from the design: the
-/// loss and dispersion filters then lag the pitch by at most 0.35 cent, and their phase delay,
-/// which sets the tuning, by a negligible fraction of a sample.
-pub const REDESIGN_F0_RELATIVE: f64 = 2e-4;
+/// loss and dispersion filters then lag the pitch by at most 1.7 cents, which moves their phase
+/// delay at f0, and so the tuning, by well under 0.1 cent.
+pub const REDESIGN_F0_RELATIVE: f64 = 1e-3;
+/// While f0 or β move, the delay lengths are recomputed once the expected drift of the delays
+/// since the last update reaches this many samples (at most 0.005 cent at 147 Hz, 0.07 cent at
+/// 2 kHz); a fast glide updates them every sample, slow β automation every few samples.
+pub const DELAY_UPDATE_SAMPLES: f64 = 1e-3;
 /// A moving β triggers a redesign once it has moved this far (relative) from the design.
 pub const REDESIGN_BETA_RELATIVE: f64 = 5e-3;
 /// Internal samples between flushes of tiny filter and conduction states to zero. Between
@@ -62,6 +66,11 @@ pub struct BowedString {
     f0: Ramp,
     designed: (f64, f64),
     design_countdown: u32,
+    design_interval: u32,
+    delay_drift: f64,
+    delays_stale: bool,
+    loop_samples: f64,
+    loop_per_hz: f64,
     flush_countdown: u32,
     load_slope: f64,
     inv_2z0: f64,
@@ -107,6 +116,11 @@ impl BowedString {
             f0: Ramp::new(controls.f0_hz),
             designed: (f64::NAN, f64::NAN),
             design_countdown: 0,
+            design_interval: (DESIGN_INTERVAL_S * internal_rate_hz).round().max(1.0) as u32,
+            delay_drift: 0.0,
+            delays_stale: false,
+            loop_samples: 0.0,
+            loop_per_hz: 0.0,
             flush_countdown: FLUSH_INTERVAL,
             load_slope: 2.0 * z_e,
             inv_2z0: 0.5 / s.impedance_kg_per_s,
@@ -177,6 +191,8 @@ impl BowedString {
         self.beta.jump(c.beta);
         self.f0.jump(c.f0_hz);
         self.design_countdown = 0;
+        self.delay_drift = 0.0;
+        self.delays_stale = false;
         self.flush_countdown = FLUSH_INTERVAL;
         self.designed = (f64::NAN, f64::NAN);
         self.redesign();
@@ -194,6 +210,9 @@ impl BowedString {
         if key != self.designed {
             self.waveguide.design(key.0, key.1);
             self.designed = key;
+            // Loop length (samples) and its sensitivity to f0 (samples per Hz), for the drift.
+            self.loop_samples = self.fs / key.0;
+            self.loop_per_hz = self.loop_samples / key.0;
         }
     }
 
@@ -209,21 +228,36 @@ impl BowedString {
         let force = self.force.advance();
         let v_bow = self.velocity.advance();
         if self.beta.is_moving() || self.f0.is_moving() {
+            self.delay_drift += self.loop_samples * self.beta.step().abs()
+                + self.loop_per_hz * self.f0.step().abs();
             let (beta, f0) = (self.beta.advance(), self.f0.advance());
+            let mut updated = false;
             if self.design_countdown == 0 {
-                self.design_countdown = DESIGN_INTERVAL;
+                self.design_countdown = self.design_interval;
                 let (df, db) = (f0 / self.designed.0 - 1.0, beta / self.designed.1 - 1.0);
                 if !(df.abs() <= REDESIGN_F0_RELATIVE && db.abs() <= REDESIGN_BETA_RELATIVE) {
                     self.redesign();
-                } else {
-                    self.waveguide.set_delays(f0, beta);
+                    updated = true;
                 }
-            } else {
-                self.waveguide.set_delays(f0, beta);
             }
+            if !updated && self.delay_drift >= DELAY_UPDATE_SAMPLES {
+                self.waveguide.set_delays(f0, beta);
+                updated = true;
+            }
+            if updated {
+                self.delay_drift = 0.0;
+            }
+            self.delays_stale = !updated;
             self.design_countdown -= 1;
         } else if self.designed != (self.f0.value(), self.beta.value()) {
             self.redesign();
+            self.delay_drift = 0.0;
+            self.delays_stale = false;
+        } else if self.delays_stale {
+            self.waveguide
+                .set_delays(self.f0.value(), self.beta.value());
+            self.delay_drift = 0.0;
+            self.delays_stale = false;
         }
 
         let incoming = self.waveguide.incoming();
