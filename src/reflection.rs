@@ -136,8 +136,9 @@ pub fn design_dispersion(drop_samples: f64, w0: f64, wd: f64) -> f64 {
         return DISPERSION_MIN_COEFF;
     }
     let (mut lo, mut hi) = (DISPERSION_MIN_COEFF, 0.0);
-    // 30 halvings of [−0.9, 0]: |Δa| < 1e-9, far below what the phase delay can resolve.
-    for _ in 0..30 {
+    // 14 halvings of [−0.9, 0]: |Δa| < 6e-5, which moves the matched drop by about 0.1 %; the
+    // tuning is unaffected (it uses the phase delay of the coefficient actually chosen).
+    for _ in 0..14 {
         let mid = 0.5 * (lo + hi);
         if drop(mid) > drop_samples {
             lo = mid;

@@ -35,8 +35,10 @@ pub const REDESIGN_F0_RELATIVE: f64 = 1e-3;
 /// since the last update reaches this many samples (at most 0.005 cent at 147 Hz, 0.07 cent at
 /// 2 kHz); a fast glide updates them every sample, slow β automation every few samples.
 pub const DELAY_UPDATE_SAMPLES: f64 = 1e-3;
-/// A moving β triggers a redesign once it has moved this far (relative) from the design.
-pub const REDESIGN_BETA_RELATIVE: f64 = 5e-3;
+/// A moving β triggers a redesign once it has moved this far (relative) from the design. β only
+/// splits the loss and dispersion between the two segments (the loop's totals do not depend on
+/// it), so a lag of 2 % is inaudible.
+pub const REDESIGN_BETA_RELATIVE: f64 = 2e-2;
 /// Internal samples between flushes of tiny filter and conduction states to zero. Between
 /// flushes a state decays by at most ~1e-4 per sample, so from the 1e-30 threshold it stays far
 /// above the f64 subnormal range (2.2e-308).

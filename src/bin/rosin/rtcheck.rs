@@ -48,6 +48,13 @@ pub struct Args {
     /// Instrument preset (name in the presets directory, or a path).
     #[arg(long, default_value = "cello-d")]
     preset: String,
+    /// Wait for the next block by spinning instead of sleeping: keeps the core awake, which on a
+    /// virtual machine removes the wake-up latency of an idle virtual CPU from the figures.
+    #[arg(long)]
+    spin: bool,
+    /// Seconds between instrument swaps through the wait-free hand-over (0: none).
+    #[arg(long, default_value_t = 2.0)]
+    swap_every: f64,
     /// Allocate once inside the real-time section on purpose, to prove that a RealtimeSanitizer
     /// build catches it (the run must then abort). For CI.
     #[arg(long, hide = true)]
@@ -170,17 +177,20 @@ pub fn run(args: Args) -> Result<(), CliError> {
         model: args.model.model(),
         ..preset.voice_config()
     };
+    let swap_every_s = check_option("--swap-every", args.swap_every, 0.0, 3600.0)?;
+    let options = RunOptions {
+        rate,
+        block: args.block,
+        voices: args.voices,
+        seconds,
+        swap_every_s,
+        spin: args.spin,
+        self_test: args.rtsan_self_test,
+    };
     let mut report = if args.find_max {
-        find_max(&config, rate, args.block, seconds, args.json)?
+        find_max(&config, options, args.json)?
     } else {
-        measure(
-            &config,
-            rate,
-            args.block,
-            args.voices,
-            seconds,
-            args.rtsan_self_test,
-        )?
+        measure(&config, &options)?
     };
     if !args.find_max {
         report.max_voices = None;
@@ -225,15 +235,36 @@ fn build_pool(config: &VoiceConfig, rate: f64, n: usize) -> Result<Vec<Voice>, C
     Ok(vec![first; n])
 }
 
-/// The real-time run.
-fn measure(
-    config: &VoiceConfig,
+/// What one run does.
+#[derive(Debug, Clone, Copy)]
+struct RunOptions {
+    /// Host rate (Hz).
     rate: f64,
+    /// Block size (samples).
     block: usize,
+    /// Voices.
     voices: usize,
+    /// Length (s).
     seconds: f64,
+    /// Time between instrument swaps (s), 0 = none.
+    swap_every_s: f64,
+    /// Spin instead of sleeping between blocks.
+    spin: bool,
+    /// Deliberately allocate in the real-time section (RTSan self-test).
     self_test: bool,
-) -> Result<Report, CliError> {
+}
+
+/// The real-time run.
+fn measure(config: &VoiceConfig, options: &RunOptions) -> Result<Report, CliError> {
+    let RunOptions {
+        rate,
+        block,
+        voices,
+        seconds,
+        swap_every_s,
+        spin,
+        self_test,
+    } = *options;
     let period = Duration::from_secs_f64(block as f64 / rate);
     let blocks = ((seconds * rate) / block as f64).ceil() as usize;
     let pool = build_pool(config, rate, voices)?;
@@ -277,7 +308,8 @@ fn measure(
             let mut on = vec![true; n];
             let mut mix = vec![0.0f32; block];
             let mut scratch = vec![0.0f32; block];
-            let mut nanos = vec![0u32; blocks];
+            // Non-zero fill: every page is written (mapped) now, not by a page fault mid-run.
+            let mut nanos = vec![u32::MAX; blocks];
             let s = &audio_shared;
             let start = Instant::now();
             let mut next = start;
@@ -336,7 +368,13 @@ fn measure(
                 next += period;
                 let now = Instant::now();
                 if next > now {
-                    std::thread::sleep(next - now);
+                    if spin {
+                        while Instant::now() < next {
+                            std::hint::spin_loop();
+                        }
+                    } else {
+                        std::thread::sleep(next - now);
+                    }
                 } else if now - next > 10 * period {
                     next = now; // hopelessly behind: do not try to catch up
                 }
@@ -403,8 +441,9 @@ fn measure(
         {
             shared.commands.fetch_add(1, Ordering::Relaxed);
         }
-        // Instrument swap every ~1.5 s, one in flight at a time.
-        if !swap_in_flight && k % ((1.5 / period.as_secs_f64()) as u64).max(1) == 0 {
+        // Instrument swap every `swap_every_s`, one in flight at a time.
+        let swap_blocks = (swap_every_s / period.as_secs_f64()).round() as u64;
+        if swap_blocks > 0 && !swap_in_flight && k % swap_blocks == 0 {
             let cfg = if use_alternate { &alternate } else { config };
             match build_pool(cfg, rate, voices) {
                 Ok(p) => {
@@ -480,15 +519,16 @@ fn passes(r: &Report) -> bool {
 }
 
 /// Doubles the voice count until the criterion fails, then bisects.
-fn find_max(
-    config: &VoiceConfig,
-    rate: f64,
-    block: usize,
-    seconds: f64,
-    quiet: bool,
-) -> Result<Report, CliError> {
+fn find_max(config: &VoiceConfig, options: RunOptions, quiet: bool) -> Result<Report, CliError> {
     let trial = |n: usize| -> Result<Report, CliError> {
-        let r = measure(config, rate, block, n, seconds, false)?;
+        let r = measure(
+            config,
+            &RunOptions {
+                voices: n,
+                self_test: false,
+                ..options
+            },
+        )?;
         if !quiet {
             eprintln!(
                 "  {n:4} voices: p50 {:.1} µs, p99.9 {:.1} µs, max {:.1} µs, {} misses -> {}",
