@@ -443,7 +443,8 @@ fn measure(config: &VoiceConfig, options: &RunOptions) -> Result<Report, CliErro
         }
         // Instrument swap every `swap_every_s`, one in flight at a time.
         let swap_blocks = (swap_every_s / period.as_secs_f64()).round() as u64;
-        if swap_blocks > 0 && !swap_in_flight && k % swap_blocks == 0 {
+        // (The first one half an interval in, so that short runs swap too.)
+        if swap_blocks > 0 && !swap_in_flight && k % swap_blocks == swap_blocks / 2 {
             let cfg = if use_alternate { &alternate } else { config };
             match build_pool(cfg, rate, voices) {
                 Ok(p) => {
