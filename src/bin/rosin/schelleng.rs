@@ -490,13 +490,13 @@ fn draw_transients(
         .filter_map(|c| c.classification.transient_periods)
         .fold(10.0f64, f64::max)
         .ceil();
-    png(path, (900, 760), |root| {
+    png(path, (900, 790), |root| {
         let e = plot_err(path);
         let (xr, yr) = axis_ranges(betas, forces);
         let mut chart = ChartBuilder::on(root)
             .caption(&title, (FONT, 20))
             .margin(16)
-            .x_label_area_size(44)
+            .x_label_area_size(60)
             .y_label_area_size(64)
             .build_cartesian_2d(xr.log_scale(), yr.log_scale())
             .map_err(&e)?;
@@ -533,7 +533,7 @@ fn draw_transients(
             .map_err(&e)?;
         root.draw(&Text::new(
             format!("colour: 0 (blue) to {max:.0} (red) periods from the first slip to steady Helmholtz motion; grey dots: not Helmholtz"),
-            (60, 730),
+            (60, 765),
             (FONT, 13),
         ))
         .map_err(&e)?;
