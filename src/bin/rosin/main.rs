@@ -8,6 +8,7 @@ mod output;
 mod plot;
 mod render;
 mod rtcheck;
+mod rtcheck_plugin;
 mod schelleng;
 mod score;
 mod score_toml;

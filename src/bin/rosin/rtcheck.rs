@@ -11,6 +11,9 @@
 //!
 //! With the `rtsan` feature, every block's processing runs inside RealtimeSanitizer's real-time
 //! context, so any allocation, lock or blocking system call aborts the run with a report.
+//!
+//! With `--through-plugin [PATH]` the audio thread drives the bundled CLAP plugin instead of the
+//! engine's voices ([`crate::rtcheck_plugin`]).
 
 use crate::common::{check_option, default_preset_dir, load_preset};
 use crate::CliError;
@@ -59,6 +62,12 @@ pub struct Args {
     /// build catches it (the run must then abort). For CI.
     #[arg(long, hide = true)]
     rtsan_self_test: bool,
+    /// Drive the CLAP plugin bundle at PATH (default: target/bundled/rosin.clap, built by
+    /// `cargo xtask bundle rosin-plugin --release`) through a CLAP host instead of the engine's
+    /// voices; instrument swaps then change its friction-model parameter.
+    #[arg(long, value_name = "PATH", num_args = 0..=1,
+          default_missing_value = crate::rtcheck_plugin::DEFAULT_BUNDLE)]
+    through_plugin: Option<std::path::PathBuf>,
 }
 
 /// `--model thermal|curve`.
@@ -118,8 +127,16 @@ pub struct Report {
     pub commands: u64,
     /// Meter records drained from the audio thread.
     pub meters: u64,
-    /// Voices reset by the engine's blow-up guard (should be 0).
+    /// Voices reset by the engine's blow-up guard (should be 0); through the plugin, blocks
+    /// whose processing failed or gave a NaN, infinite or subnormal sample.
     pub faults: u64,
+    /// Loudest output sample (absolute value) over the run; a silent run is an error.
+    pub peak: f32,
+    /// With --through-plugin: the plugin bundle driven; else null.
+    pub through_plugin: Option<String>,
+    /// With --through-plugin: the plugin's voice capacity (CLAP voice-info), beyond which
+    /// notes steal voices; else null.
+    pub plugin_voice_capacity: Option<u32>,
 }
 
 /// A message from the control thread to the audio thread.
@@ -172,11 +189,6 @@ pub fn run(args: Args) -> Result<(), CliError> {
         )));
     }
     let seconds = check_option("--seconds", args.seconds, 0.1, 3600.0)?;
-    let preset = load_preset(&args.preset, &default_preset_dir())?;
-    let config = VoiceConfig {
-        model: args.model.model(),
-        ..preset.voice_config()
-    };
     let swap_every_s = check_option("--swap-every", args.swap_every, 0.0, 3600.0)?;
     let options = RunOptions {
         rate,
@@ -187,10 +199,24 @@ pub fn run(args: Args) -> Result<(), CliError> {
         spin: args.spin,
         self_test: args.rtsan_self_test,
     };
-    let mut report = if args.find_max {
-        find_max(&config, options, args.json)?
+    let mut report = if let Some(path) = &args.through_plugin {
+        if args.find_max {
+            return Err(CliError::input(
+                "--find-max does not apply with --through-plugin: the plugin's voice pool is fixed",
+            ));
+        }
+        crate::rtcheck_plugin::measure(path, args.model.model(), &options)?
     } else {
-        measure(&config, &options)?
+        let preset = load_preset(&args.preset, &default_preset_dir())?;
+        let config = VoiceConfig {
+            model: args.model.model(),
+            ..preset.voice_config()
+        };
+        if args.find_max {
+            find_max(&config, options, args.json)?
+        } else {
+            measure(&config, &options)?
+        }
     };
     if !args.find_max {
         report.max_voices = None;
@@ -227,6 +253,106 @@ fn print_report(r: &Report) {
     if let Some(m) = r.max_voices {
         println!("largest voice count with p99.9 under half the deadline: {m}");
     }
+    if let Some(path) = &r.through_plugin {
+        let capacity = r
+            .plugin_voice_capacity
+            .map_or("an unknown number of".to_string(), |c| c.to_string());
+        println!(
+            "through the plugin {path}: {} notes held, {capacity} voices in its pool (more notes steal the oldest); instrument swaps are friction-model parameter changes; peak {:.3}",
+            r.voices, r.peak
+        );
+    }
+}
+
+/// Pins the calling thread to `core` and asks for SCHED_FIFO at the highest priority; returns
+/// (pinned, real-time priority granted).
+pub(crate) fn become_audio_thread(core: Option<core_affinity::CoreId>) -> (bool, bool) {
+    let pinned = core.is_some_and(core_affinity::set_for_current);
+    let realtime = thread_priority::set_thread_priority_and_policy(
+        thread_priority::thread_native_id(),
+        thread_priority::ThreadPriority::Max,
+        thread_priority::ThreadSchedulePolicy::Realtime(
+            thread_priority::RealtimeThreadSchedulePolicy::Fifo,
+        ),
+    )
+    .is_ok();
+    (pinned, realtime)
+}
+
+/// Paces a loop at a fixed period, as an audio driver's callbacks are.
+pub(crate) struct Pacer {
+    next: Instant,
+    period: Duration,
+    spin: bool,
+}
+
+impl Pacer {
+    /// Starts pacing now; `spin` busy-waits instead of sleeping.
+    pub(crate) fn new(period: Duration, spin: bool) -> Self {
+        Self {
+            next: Instant::now(),
+            period,
+            spin,
+        }
+    }
+
+    /// Waits for the next period (outside the timed, real-time section).
+    pub(crate) fn wait(&mut self) {
+        self.next += self.period;
+        let now = Instant::now();
+        if self.next > now {
+            if self.spin {
+                while Instant::now() < self.next {
+                    std::hint::spin_loop();
+                }
+            } else {
+                std::thread::sleep(self.next - now);
+            }
+        } else if now - self.next > 10 * self.period {
+            self.next = now; // hopelessly behind: do not try to catch up
+        }
+    }
+}
+
+/// Block-time statistics of a run.
+pub(crate) struct BlockStats {
+    /// Block period (µs).
+    pub(crate) deadline_us: f64,
+    /// Percentiles and maximum (µs).
+    pub(crate) p50_us: f64,
+    pub(crate) p99_us: f64,
+    pub(crate) p999_us: f64,
+    pub(crate) max_us: f64,
+    /// Blocks over the deadline.
+    pub(crate) misses: u64,
+    /// Blocks measured.
+    pub(crate) blocks: u64,
+    /// Mean block time as a percentage of the period.
+    pub(crate) cpu_load_percent: f64,
+}
+
+impl BlockStats {
+    /// Statistics of the block times `nanos` (sorted in place) for blocks of `period`.
+    pub(crate) fn of(nanos: &mut [u32], period: Duration) -> Self {
+        let deadline_ns = period.as_nanos() as f64;
+        let misses = nanos.iter().filter(|&&n| n as f64 > deadline_ns).count() as u64;
+        let mean = nanos.iter().map(|&n| n as f64).sum::<f64>() / nanos.len().max(1) as f64;
+        nanos.sort_unstable();
+        let pct = |p: f64| {
+            let i = ((p * nanos.len() as f64).ceil() as usize).clamp(1, nanos.len().max(1)) - 1;
+            nanos.get(i).map_or(0.0, |&n| n as f64 / 1e3)
+        };
+        Self {
+            deadline_us: deadline_ns / 1e3,
+            p50_us: pct(0.5),
+            p99_us: pct(0.99),
+            p999_us: pct(0.999),
+            max_us: nanos.last().map_or(0.0, |&n| n as f64 / 1e3),
+            misses,
+            blocks: nanos.len() as u64,
+            cpu_load_percent: 100.0 * mean / deadline_ns,
+        }
+    }
 }
 
 /// Builds `n` voices (one constructed, the rest cloned). Allocates: never on the audio thread.
@@ -237,21 +363,21 @@ fn build_pool(config: &VoiceConfig, rate: f64, n: usize) -> Result<Vec<Voice>, C
 
 /// What one run does.
 #[derive(Debug, Clone, Copy)]
-struct RunOptions {
+pub(crate) struct RunOptions {
     /// Host rate (Hz).
-    rate: f64,
+    pub(crate) rate: f64,
     /// Block size (samples).
-    block: usize,
+    pub(crate) block: usize,
     /// Voices.
-    voices: usize,
+    pub(crate) voices: usize,
     /// Length (s).
-    seconds: f64,
+    pub(crate) seconds: f64,
     /// Time between instrument swaps (s), 0 = none.
-    swap_every_s: f64,
+    pub(crate) swap_every_s: f64,
     /// Spin instead of sleeping between blocks.
-    spin: bool,
+    pub(crate) spin: bool,
     /// Deliberately allocate in the real-time section (RTSan self-test).
-    self_test: bool,
+    pub(crate) self_test: bool,
 }
 
 /// The real-time run.
@@ -293,15 +419,7 @@ fn measure(config: &VoiceConfig, options: &RunOptions) -> Result<Report, CliErro
     let audio = std::thread::Builder::new()
         .name("rosin-audio".into())
         .spawn(move || {
-            let pinned = audio_core.is_some_and(core_affinity::set_for_current);
-            let realtime = thread_priority::set_thread_priority_and_policy(
-                thread_priority::thread_native_id(),
-                thread_priority::ThreadPriority::Max,
-                thread_priority::ThreadSchedulePolicy::Realtime(
-                    thread_priority::RealtimeThreadSchedulePolicy::Fifo,
-                ),
-            )
-            .is_ok();
+            let (pinned, realtime) = become_audio_thread(audio_core);
             let mut pool = pool;
             let n = pool.len();
             let mut f0: Vec<f64> = (0..n).map(pitch).collect();
@@ -312,7 +430,7 @@ fn measure(config: &VoiceConfig, options: &RunOptions) -> Result<Report, CliErro
             let mut nanos = vec![u32::MAX; blocks];
             let s = &audio_shared;
             let start = Instant::now();
-            let mut next = start;
+            let mut pacer = Pacer::new(period, spin);
             for slot in nanos.iter_mut() {
                 let t0 = Instant::now();
                 #[cfg(feature = "rtsan")]
@@ -365,19 +483,7 @@ fn measure(config: &VoiceConfig, options: &RunOptions) -> Result<Report, CliErro
                 let dt = t0.elapsed().as_nanos().min(u32::MAX as u128) as u32;
                 *slot = dt;
                 let _ = meter_tx.push(Meter { peak, nanos: dt });
-                next += period;
-                let now = Instant::now();
-                if next > now {
-                    if spin {
-                        while Instant::now() < next {
-                            std::hint::spin_loop();
-                        }
-                    } else {
-                        std::thread::sleep(next - now);
-                    }
-                } else if now - next > 10 * period {
-                    next = now; // hopelessly behind: do not try to catch up
-                }
+                pacer.wait();
             }
             s.stop.store(true, Ordering::Release);
             let faults: u64 = pool.iter().map(|v| v.fault_count()).sum();
@@ -483,34 +589,30 @@ fn measure(config: &VoiceConfig, options: &RunOptions) -> Result<Report, CliErro
             "the engine produced no sound (peak {loudest})"
         )));
     }
-    let deadline_ns = period.as_nanos() as f64;
-    let misses = nanos.iter().filter(|&&n| n as f64 > deadline_ns).count() as u64;
-    let mean = nanos.iter().map(|&n| n as f64).sum::<f64>() / nanos.len() as f64;
-    nanos.sort_unstable();
-    let pct = |p: f64| {
-        let i = ((p * nanos.len() as f64).ceil() as usize).clamp(1, nanos.len()) - 1;
-        nanos[i] as f64 / 1e3
-    };
+    let stats = BlockStats::of(&mut nanos, period);
     Ok(Report {
         sample_rate: rate,
         block,
         voices,
         model: config.model.name(),
-        deadline_us: deadline_ns / 1e3,
-        p50_us: pct(0.5),
-        p99_us: pct(0.99),
-        p999_us: pct(0.999),
-        max_us: nanos[nanos.len() - 1] as f64 / 1e3,
-        misses,
-        blocks: nanos.len() as u64,
+        deadline_us: stats.deadline_us,
+        p50_us: stats.p50_us,
+        p99_us: stats.p99_us,
+        p999_us: stats.p999_us,
+        max_us: stats.max_us,
+        misses: stats.misses,
+        blocks: stats.blocks,
         realtime_priority: realtime,
         max_voices: None,
-        cpu_load_percent: 100.0 * mean / deadline_ns,
+        cpu_load_percent: stats.cpu_load_percent,
         pinned: pinned && control_pinned,
         swaps: shared.swaps.load(Ordering::Relaxed),
         commands: shared.commands.load(Ordering::Relaxed),
         meters,
         faults,
+        peak: loudest,
+        through_plugin: None,
+        plugin_voice_capacity: None,
     })
 }
 
