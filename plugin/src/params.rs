@@ -132,6 +132,10 @@ pub struct AdvancedParams {
     pub mu_scale: FloatParam,
 }
 
+/// Default output gain (dB): one bowed note peaks near 0.9 N of bridge force, so −12 dB puts it
+/// near −13 dBFS and leaves room for a handful of voices before full scale.
+pub const DEFAULT_GAIN_DB: f32 = -12.0;
+
 /// Every parameter of the plugin.
 #[derive(Params)]
 pub struct RosinParams {
@@ -325,7 +329,7 @@ impl Default for RosinParams {
             })),
             gain_db: FloatParam::new(
                 "Output gain",
-                0.0,
+                DEFAULT_GAIN_DB,
                 FloatRange::Linear {
                     min: -60.0,
                     max: 24.0,
