@@ -94,6 +94,41 @@ pub fn note_to_f0_hz(note: f64, bend_semitones: f64) -> f64 {
     440.0 * 2f64.powf((note + bend_semitones - 69.0) / 12.0)
 }
 
+/// The fundamental (Hz) of a note name in scientific pitch notation (`"D3"`, `"F#4"`, `"Bb2"`;
+/// A4 = 440 Hz, equal temperament), or `None` if `name` is not one. Octaves −1 to 9.
+///
+/// ```
+/// use rosin::expression::note_name_to_hz;
+/// assert!((note_name_to_hz("A4").unwrap() - 440.0).abs() < 1e-9);
+/// assert!((note_name_to_hz("D3").unwrap() - 146.832).abs() < 1e-3);
+/// assert_eq!(note_name_to_hz("H2"), None);
+/// ```
+pub fn note_name_to_hz(name: &str) -> Option<f64> {
+    let mut chars = name.trim().chars();
+    let semitone: i32 = match chars.next()?.to_ascii_uppercase() {
+        'C' => 0,
+        'D' => 2,
+        'E' => 4,
+        'F' => 5,
+        'G' => 7,
+        'A' => 9,
+        'B' => 11,
+        _ => return None,
+    };
+    let rest = chars.as_str();
+    let (accidental, octave) = if let Some(r) = rest.strip_prefix(['#', '♯']) {
+        (1, r)
+    } else if let Some(r) = rest.strip_prefix(['b', '♭']) {
+        (-1, r)
+    } else {
+        (0, rest)
+    };
+    let octave: i32 = octave.parse().ok().filter(|o| (-1..=9).contains(o))?;
+    // MIDI key: C−1 is key 0, twelve semitones per octave.
+    let key = (octave + 1) * 12 + semitone + accidental;
+    Some(note_to_f0_hz(f64::from(key), 0.0))
+}
+
 /// 7-bit controller value to [0, 1].
 pub fn unit_from_7bit(value: u8) -> f64 {
     f64::from(value.min(127)) / 127.0

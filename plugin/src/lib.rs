@@ -7,6 +7,8 @@
 //!   wildcard patterns, the legato note stack.
 //! - [`envelope`]: the automatic bow stroke; [`strings`]: building the voices in `activate`.
 //! - `runtime`: the running instrument (pool, channels, control grid, gain ramp).
+//! - [`standalone`]: the hook of the `rosin-standalone` binary (drone note, sample count); unused
+//!   in a plugin loaded by a host.
 //!
 //! Processing follows NIH-plug's `poly_mod_synth`: the host buffer is split at note events and
 //! on a grid of [`BLOCK_LEN`] samples counted from activation, and the controls of every voice
@@ -24,6 +26,7 @@ pub mod notes;
 pub mod params;
 mod runtime;
 pub mod slot;
+pub mod standalone;
 pub mod strings;
 pub mod voices;
 
@@ -46,6 +49,10 @@ pub struct Rosin {
     pending_ended: [Option<NoteId>; PENDING_CAPACITY],
     restart_requested: bool,
     voice_mode: VoiceMode,
+    /// The standalone binary's session (drone, counters); `None` in a plugin loaded by a host.
+    session: Option<&'static standalone::Session>,
+    /// Whether the standalone's drone note has started since the last reset.
+    drone_started: bool,
 }
 
 impl Default for Rosin {
@@ -56,6 +63,8 @@ impl Default for Rosin {
             pending_ended: [None; PENDING_CAPACITY],
             restart_requested: false,
             voice_mode: VoiceMode::Poly,
+            session: standalone::session(),
+            drone_started: false,
         }
     }
 }
@@ -117,6 +126,9 @@ impl Plugin for Rosin {
         buffer_config: &BufferConfig,
         context: &mut impl ActivateContext<Self>,
     ) -> bool {
+        if let Some(session) = self.session {
+            session.record_activation();
+        }
         let rate = f64::from(buffer_config.sample_rate);
         let key = BuildKey::from_params(&self.params, rate);
         if self.runtime.as_ref().is_none_or(|r| r.built != key) {
@@ -140,6 +152,7 @@ impl Plugin for Rosin {
     }
 
     fn reset(&mut self) {
+        self.drone_started = false;
         for p in [
             &self.params.force,
             &self.params.velocity,
@@ -165,6 +178,9 @@ impl Plugin for Rosin {
         _aux: &mut AuxiliaryBuffers,
         context: &mut impl ProcessContext<Self>,
     ) -> ProcessStatus {
+        if let Some(session) = self.session {
+            session.record_samples(buffer.samples());
+        }
         for note in self.pending_ended.iter_mut().filter_map(Option::take) {
             send_ended(context, 0, note);
         }
@@ -205,6 +221,14 @@ impl Plugin for Rosin {
             let timing = block_start as u32;
             if update {
                 rt.advance(&params, &mut |n| send_ended(context, timing, n));
+                // Standalone hook: the drone note (see `standalone`).
+                if let Some(drone) = self.session.and_then(standalone::Session::drone) {
+                    let start = !self.drone_started;
+                    self.drone_started = true;
+                    standalone::hold_drone(rt, drone, start, &mut |n| {
+                        send_ended(context, timing, n)
+                    });
+                }
             }
             while let Some(event) = next_event {
                 let t = event.timing() as usize;

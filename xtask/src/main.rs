@@ -1,6 +1,29 @@
 //! Bundler: `cargo xtask bundle rosin-plugin --release` builds the plugin and writes
-//! `target/bundled/rosin.clap` and `target/bundled/rosin.vst3` (names from `bundler.toml`).
+//! `target/bundled/rosin.clap`, `target/bundled/rosin.vst3` (names from `bundler.toml`) and
+//! `target/bundled/rosin-standalone`. nice-plug-xtask bundles only a binary named after the
+//! package, so the standalone, which it builds, is copied into `bundled/` here.
+
+use std::path::PathBuf;
 
 fn main() -> nice_plug_xtask::Result<()> {
-    nice_plug_xtask::main()
+    nice_plug_xtask::main()?; // also changes to the workspace root
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    if args.first().map(String::as_str) == Some("bundle")
+        && args.iter().any(|a| a == "rosin-plugin")
+    {
+        let target = std::env::var_os("CARGO_TARGET_DIR")
+            .map_or_else(|| PathBuf::from("target"), PathBuf::from);
+        let profile = if args.iter().any(|a| a == "--release") {
+            "release"
+        } else {
+            "debug"
+        };
+        let built = target.join(profile).join("rosin-standalone");
+        if built.exists() {
+            let bundled = target.join("bundled").join("rosin-standalone");
+            std::fs::copy(&built, &bundled)?;
+            eprintln!("Created a standalone binary at '{}'", bundled.display());
+        }
+    }
+    Ok(())
 }

@@ -6,7 +6,6 @@
 //! an [`Envelope`]: breakpoints in time from the note's start, joined linearly (TOML scores) or
 //! held until the next breakpoint (MIDI controllers).
 
-use rosin::expression::note_to_f0_hz;
 use rosin::{Controls, FrictionModel, Quality};
 use std::path::Path;
 
@@ -221,31 +220,6 @@ impl Score {
     }
 }
 
-/// The fundamental (Hz) of a note name in scientific pitch notation (`"D3"`, `"F#4"`, `"Bb2"`;
-/// A4 = 440 Hz, equal temperament), or `None` if `name` is not one.
-pub fn note_name_to_hz(name: &str) -> Option<f64> {
-    let mut chars = name.trim().chars();
-    let semitone: i32 = match chars.next()?.to_ascii_uppercase() {
-        'C' => 0,
-        'D' => 2,
-        'E' => 4,
-        'F' => 5,
-        'G' => 7,
-        'A' => 9,
-        'B' => 11,
-        _ => return None,
-    };
-    let rest = chars.as_str();
-    let (accidental, octave) = if let Some(r) = rest.strip_prefix(['#', '♯']) {
-        (1, r)
-    } else if let Some(r) = rest.strip_prefix(['b', '♭']) {
-        (-1, r)
-    } else {
-        (0, rest)
-    };
-    let octave: i32 = octave.parse().ok().filter(|o| (-1..=9).contains(o))?;
-    let midi_note = (octave + 1) * 12 + semitone + accidental;
-    Some(note_to_f0_hz(f64::from(midi_note), 0.0))
-}
+pub use rosin::expression::note_name_to_hz;
 
 pub use crate::score_toml::read_toml;
