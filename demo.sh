@@ -1,12 +1,14 @@
 #!/usr/bin/env bash
-# Rosin's main job on a fresh machine: install what is missing, build, then render a demo WAV,
-# the paper's waveforms (Figs. 2-3) and Schelleng diagrams (Figs. 4-5) into out/.
+# Rosin's main job on a fresh machine: install what is missing, build the plugin bundles
+# (target/bundled/: rosin.clap, rosin.vst3, rosin-standalone), then render a demo WAV, the
+# paper's waveforms (Figs. 2-3) and Schelleng diagrams (Figs. 4-5) into out/.
 set -euo pipefail
 cd "$(dirname "$0")"
 .ci/install-deps
 cargo build --release --bin rosin
+cargo xtask bundle rosin-plugin --release
 mkdir -p out
 ./target/release/rosin render examples/scale.toml -o out/demo.wav
 ./target/release/rosin waveforms --out-dir out
 ./target/release/rosin schelleng --out-dir out
-echo "done: listen to out/demo.wav, look at out/*.png, numbers in out/summary.json"
+echo "done: plugins in target/bundled/, listen to out/demo.wav, look at out/*.png, numbers in out/summary.json"
