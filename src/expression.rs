@@ -32,6 +32,8 @@ pub const CC_BETA: u8 = 74;
 pub const AUTO_BOW_FORCE_N: f64 = 0.3;
 /// Bow speed of the automatic bow (m/s): the paper's 0.05 m/s.
 pub const AUTO_BOW_VELOCITY_M_PER_S: f64 = 0.05;
+/// Bow position of the automatic bow: the paper's β = 0.1.
+pub const AUTO_BOW_BETA: f64 = 0.1;
 /// Note velocity at which the automatic bow presses with [`AUTO_BOW_FORCE_N`].
 pub const REFERENCE_NOTE_VELOCITY: f64 = 100.0;
 /// Pitch-bend range until changed (semitones): the General MIDI default.

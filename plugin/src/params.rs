@@ -26,15 +26,16 @@ pub const BETA_POLY_MOD_ID: u32 = 2;
 
 /// Default bow force (N): the MIDI renderer's automatic bow at the reference velocity, and the
 /// paper's Helmholtz operating point.
-pub const DEFAULT_FORCE_N: f64 = 0.3;
+pub const DEFAULT_FORCE_N: f64 = rosin::expression::AUTO_BOW_FORCE_N;
 /// Default bow speed (m/s), as the MIDI renderer's.
-pub const DEFAULT_VELOCITY_M_PER_S: f64 = 0.05;
+pub const DEFAULT_VELOCITY_M_PER_S: f64 = rosin::expression::AUTO_BOW_VELOCITY_M_PER_S;
 /// Default bow position β, as the MIDI renderer's.
-pub const DEFAULT_BETA: f64 = 0.1;
+pub const DEFAULT_BETA: f64 = rosin::expression::AUTO_BOW_BETA;
 /// Default vibrato rate (Hz), as the MIDI renderer's CC1 vibrato (middle of players' 4.5–7 Hz).
-pub const DEFAULT_VIBRATO_RATE_HZ: f32 = 5.5;
+pub const DEFAULT_VIBRATO_RATE_HZ: f32 = rosin::expression::VIBRATO_RATE_HZ as f32;
 /// Default pitch-bend range (semitones): the General MIDI default, as the MIDI renderer's.
-pub const DEFAULT_BEND_RANGE_SEMITONES: i32 = 2;
+pub const DEFAULT_BEND_RANGE_SEMITONES: i32 =
+    rosin::expression::DEFAULT_BEND_RANGE_SEMITONES as i32;
 /// Smoothing time of the continuous controls (ms).
 const SMOOTHING_MS: f32 = 20.0;
 /// Smoothing time of the output gain (ms).

@@ -30,12 +30,12 @@ pub const DEFAULT_GAIN: f64 = 1.0;
 pub const MAX_GAIN: f64 = 1_000.0;
 /// Bow force of a note without a `force_n` envelope (N): the paper's operating point
 /// (`physics.md` §10.5).
-pub const DEFAULT_FORCE_N: f64 = 0.3;
+pub const DEFAULT_FORCE_N: f64 = rosin::expression::AUTO_BOW_FORCE_N;
 /// Bow velocity of a note without a `velocity_m_per_s` envelope (m/s): the paper's operating
 /// point.
-pub const DEFAULT_VELOCITY_M_PER_S: f64 = 0.05;
+pub const DEFAULT_VELOCITY_M_PER_S: f64 = rosin::expression::AUTO_BOW_VELOCITY_M_PER_S;
 /// Bow position β of a note without a `beta` envelope: the paper's operating point.
-pub const DEFAULT_BETA: f64 = 0.1;
+pub const DEFAULT_BETA: f64 = rosin::expression::AUTO_BOW_BETA;
 /// Fastest vibrato accepted (Hz); players' vibrato is 4.5–7 Hz, so this only catches typos.
 pub const MAX_VIBRATO_RATE_HZ: f64 = 20.0;
 /// Deepest vibrato accepted (cents, peak deviation from the note's pitch).
