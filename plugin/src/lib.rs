@@ -5,7 +5,8 @@
 //! - [`voices`]: the fixed pool of 16 voices, note allocation, legato; [`slot`]: one voice and
 //!   its note (stroke, glide, vibrato, per-note expression → engine controls); [`notes`]: note ids,
 //!   wildcard patterns, the legato note stack.
-//! - [`envelope`]: the automatic bow stroke; [`strings`]: building the voices in `activate`.
+//! - [`envelope`]: the automatic bow stroke; [`strings`]: building the voices from the
+//!   instrument presets; [`handover`]: the builder thread and the hand-over of new voices.
 //! - `runtime`: the running instrument (pool, channels, control grid, gain ramp).
 //! - [`standalone`]: the hook of the `rosin-standalone` binary (drone note, sample count); unused
 //!   in a plugin loaded by a host.
@@ -16,12 +17,16 @@
 //! Because control updates never happen at the host's own buffer boundaries, the output does not
 //! depend on how the host cuts its buffers. Nothing is allocated in `process` or `reset`.
 //!
-//! Changing the quality or an "Advanced" parameter needs new voices. That allocates, so it takes
-//! effect on the next activation; the plugin asks the host for one (`request_restart`).
+//! Changing the instrument, the quality or an "Advanced" parameter needs new voices. They are
+//! built on the plugin's builder thread and handed to the audio thread through a wait-free queue
+//! ([`handover`]); the old voices go back the same way to be dropped there. If the new voices
+//! have another latency (another quality), the plugin asks the host to restart it so that it can
+//! report the new latency (CLAP and VST3 allow latency changes only on activation).
 
 pub mod controllers;
 pub mod envelope;
 pub mod format;
+pub mod handover;
 pub mod notes;
 pub mod params;
 mod runtime;
@@ -30,6 +35,7 @@ pub mod standalone;
 pub mod strings;
 pub mod voices;
 
+use handover::{AudioEnds, Builder};
 use nice_plug::midi::{Channel, Key, VoiceID};
 use nice_plug::prelude::*;
 use params::{RosinParams, VoiceMode};
@@ -48,6 +54,12 @@ pub struct Rosin {
     runtime: Option<Runtime>,
     pending_ended: [Option<NoteId>; PENDING_CAPACITY],
     restart_requested: bool,
+    /// The latency last reported to the host (host samples).
+    latency_samples: u32,
+    /// The builder thread (started on the first activation) and the audio thread's queue ends;
+    /// `None` if the thread could not be started (changes then wait for a restart).
+    builder: Option<Builder>,
+    handover: Option<AudioEnds>,
     voice_mode: VoiceMode,
     /// The standalone binary's session (drone, counters); `None` in a plugin loaded by a host.
     session: Option<&'static standalone::Session>,
@@ -62,6 +74,9 @@ impl Default for Rosin {
             runtime: None,
             pending_ended: [None; PENDING_CAPACITY],
             restart_requested: false,
+            latency_samples: 0,
+            builder: None,
+            handover: None,
             voice_mode: VoiceMode::Poly,
             session: standalone::session(),
             drone_started: false,
@@ -129,6 +144,16 @@ impl Plugin for Rosin {
         if let Some(session) = self.session {
             session.record_activation();
         }
+        if self.builder.is_none() {
+            if let Ok((builder, ends)) = Builder::spawn(self.params.clone()) {
+                self.builder = Some(builder);
+                self.handover = Some(ends);
+            }
+        }
+        // Strings in flight were built for the previous activation.
+        if let Some(ends) = self.handover.as_mut() {
+            ends.discard_incoming();
+        }
         let rate = f64::from(buffer_config.sample_rate);
         let key = BuildKey::from_params(&self.params, rate);
         if self.runtime.as_ref().is_none_or(|r| r.built != key) {
@@ -145,10 +170,20 @@ impl Plugin for Rosin {
         }
         self.restart_requested = false;
         if let Some(rt) = &self.runtime {
-            context.set_latency_samples(rt.pool.latency_samples().round() as u32);
+            self.latency_samples = rt.pool.latency_samples().round() as u32;
+            context.set_latency_samples(self.latency_samples);
+            if let Some(builder) = &self.builder {
+                builder.activated(rt.built);
+            }
         }
         context.set_current_voice_capacity(MAX_VOICES as u32);
         true
+    }
+
+    fn deactivate(&mut self) {
+        if let Some(builder) = &self.builder {
+            builder.deactivated();
+        }
     }
 
     fn reset(&mut self) {
@@ -191,7 +226,11 @@ impl Plugin for Rosin {
             }
             return ProcessStatus::Normal;
         };
-        if !self.restart_requested && rt.built.differs_from_params(&params) {
+        // Without the builder thread, new strings wait for the next activation.
+        if self.handover.is_none()
+            && !self.restart_requested
+            && rt.built.differs_from_params(&params)
+        {
             self.restart_requested = true;
             context.request_restart();
         }
@@ -221,6 +260,13 @@ impl Plugin for Rosin {
             let timing = block_start as u32;
             if update {
                 rt.advance(&params, &mut |n| send_ended(context, timing, n));
+                let swapped = self.handover.as_mut().is_some_and(|ends| rt.exchange(ends));
+                let latency = rt.pool.latency_samples().round() as u32;
+                if swapped && latency != self.latency_samples && !self.restart_requested {
+                    // Reported on the restart's activation (the strings are kept).
+                    self.restart_requested = true;
+                    context.request_restart();
+                }
                 // Standalone hook: the drone note (see `standalone`).
                 if let Some(drone) = self.session.and_then(standalone::Session::drone) {
                     let start = !self.drone_started;

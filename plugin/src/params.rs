@@ -64,6 +64,20 @@ impl ModelChoice {
     }
 }
 
+/// The string: one of the instrument presets in `presets/`, compiled into the plugin (see
+/// [`crate::strings`]). Changing it builds new strings off the audio thread.
+#[derive(Enum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum InstrumentChoice {
+    /// `presets/cello-d.toml`: the paper's "Dominant" cello D string (146.8 Hz).
+    #[id = "cello-d"]
+    #[name = "Cello D (Dominant)"]
+    CelloD,
+    /// `presets/cello-g.toml`: a cello G string (98 Hz).
+    #[id = "cello-g"]
+    #[name = "Cello G"]
+    CelloG,
+}
+
 /// How the bow follows the notes.
 #[derive(Enum, Debug, Clone, Copy, PartialEq, Eq)]
 pub enum BowingMode {
@@ -93,7 +107,7 @@ pub enum VoiceMode {
     MonoLegato,
 }
 
-/// Internal simulation rate (applied when the plugin is next activated).
+/// Internal simulation rate. Changing it builds new strings off the audio thread.
 #[derive(Enum, Debug, Clone, Copy, PartialEq, Eq)]
 pub enum QualityChoice {
     /// About 48 kHz internal.
@@ -121,8 +135,8 @@ impl QualityChoice {
     }
 }
 
-/// Thermal-contact parameters. Changing them rebuilds the strings, which allocates, so they
-/// take effect when the plugin is next activated (the plugin asks the host to restart it).
+/// Thermal-contact parameters. Changing them builds new strings off the audio thread (see
+/// [`crate::handover`]).
 #[derive(Params)]
 pub struct AdvancedParams {
     /// Contact radius at 1 N (µm); the preset's value is 250 µm.
@@ -153,6 +167,9 @@ pub struct RosinParams {
     /// Friction law.
     #[id = "model"]
     pub model: EnumParam<ModelChoice>,
+    /// The string (an instrument preset).
+    #[id = "instrument"]
+    pub instrument: EnumParam<InstrumentChoice>,
     /// Automatic bow per note or continuous bowing.
     #[id = "bowing"]
     pub bowing: EnumParam<BowingMode>,
@@ -180,10 +197,10 @@ pub struct RosinParams {
     /// Output gain (dB) applied to the bridge force (N): 0 dB is 1 N → full scale.
     #[id = "gain"]
     pub gain_db: FloatParam,
-    /// Internal rate (applied on the next activation).
+    /// Internal rate.
     #[id = "quality"]
     pub quality: EnumParam<QualityChoice>,
-    /// Thermal-contact parameters (applied on the next activation).
+    /// Thermal-contact parameters.
     #[nested(group = "Advanced")]
     pub advanced: AdvancedParams,
 }
@@ -289,6 +306,7 @@ impl Default for RosinParams {
                 BETA_POLY_MOD_ID,
             ),
             model: EnumParam::new("Friction model", ModelChoice::Thermal),
+            instrument: EnumParam::new("Instrument", InstrumentChoice::CelloD),
             bowing: EnumParam::new("Bowing", BowingMode::Automatic),
             attack_ms: time_param("Attack", 60.0, 1.0, 2000.0),
             release_ms: time_param("Release", 80.0, 1.0, 2000.0),

@@ -1,10 +1,12 @@
 //! The running instrument: the voice pool, the MIDI channels, the block settings read from the
-//! parameters, the sample clock of the control grid, and the output-gain ramp. Handles one note
-//! event or one block at a time; `process` in `lib.rs` does the splitting. No allocation.
+//! parameters, the sample clock of the control grid, the output-gain ramp, and the fade into new
+//! strings handed over by the builder thread ([`crate::handover`]). Handles one note event or one
+//! block at a time; `process` in `lib.rs` does the splitting. No allocation.
 
 use crate::controllers::{self, ChannelAction, Channels, Moved};
+use crate::handover::{AudioEnds, FADE_S};
 use crate::params::{RosinParams, BETA_POLY_MOD_ID, FORCE_POLY_MOD_ID, VELOCITY_POLY_MOD_ID};
-use crate::strings::BuildKey;
+use crate::strings::{BuildKey, Strings};
 use crate::voices::{NoteId, NoteMatch, Settings, VoicePool};
 use crate::Rosin;
 use nice_plug::midi::{Channel, Key, VoiceID};
@@ -38,6 +40,11 @@ pub(crate) struct Runtime {
     pub(crate) gain_len: u32,
     /// Smoothed gain at the last update, the target of the next segment.
     pub(crate) gain_next: f32,
+    /// New strings waiting for the output to fade out.
+    pending: Option<Strings>,
+    /// Length of that fade and what is left of it (host samples).
+    fade_len: u32,
+    fade_left: u32,
 }
 
 /// A smoothed value `steps` samples on (the current value for 0 steps).
@@ -138,7 +145,38 @@ impl Runtime {
             gain_done: 0,
             gain_len: 1,
             gain_next: gain,
+            pending: None,
+            fade_len: (FADE_S * built.sample_rate_hz).round().max(1.0) as u32,
+            fade_left: 0,
         }
+    }
+
+    /// Takes new strings from the builder, and swaps them in once the output has faded out;
+    /// returns whether it swapped. Called at a control update, before the events and `apply`.
+    pub(crate) fn exchange(&mut self, ends: &mut AudioEnds) -> bool {
+        if self.pending.is_none() {
+            if let Some(strings) = ends.receive() {
+                if strings.key.sample_rate_hz != self.pool.sample_rate_hz()
+                    || strings.key == self.built
+                {
+                    ends.hand_back(strings);
+                } else {
+                    self.pending = Some(strings);
+                    self.fade_left = self.fade_len;
+                }
+            }
+        }
+        if self.fade_left > 0 {
+            return false;
+        }
+        let Some(mut strings) = self.pending.take() else {
+            return false;
+        };
+        self.pool
+            .swap_voices(&mut strings.voices, &self.settings, &self.channels);
+        std::mem::swap(&mut self.built, &mut strings.key);
+        ends.hand_back(strings);
+        true
     }
 
     /// Back to the state after activation: voices silent, controllers at rest, time zero.
@@ -155,6 +193,8 @@ impl Runtime {
         self.gain_done = 0;
         self.gain_len = 1;
         self.gain_next = gain;
+        // Silent now: strings waiting for a fade take over at the next update.
+        self.fade_left = 0;
     }
 
     /// The gain reached so far in the current segment.
@@ -208,7 +248,13 @@ impl Runtime {
             } else {
                 self.gain_from + step * self.gain_done as f32
             };
-            let v = *y * g;
+            let fade = if self.pending.is_some() {
+                self.fade_left = self.fade_left.saturating_sub(1);
+                self.fade_left as f32 / self.fade_len as f32
+            } else {
+                1.0
+            };
+            let v = *y * g * fade;
             // A product of normal numbers can still be subnormal: flush it.
             *y = if v.abs() < f32::MIN_POSITIVE { 0.0 } else { v };
         }

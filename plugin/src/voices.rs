@@ -399,6 +399,22 @@ impl VoicePool {
         }
     }
 
+    /// Puts `voices` (silent, as built) in place of the pool's own, which end up in `voices`;
+    /// the notes carry on, on the new strings, whose controls are set at once (no ramp from
+    /// their initial values). No allocation.
+    pub fn swap_voices(&mut self, voices: &mut [Voice], s: &Settings, channels: &Channels) {
+        debug_assert_eq!(voices.len(), self.slots.len());
+        for (slot, voice) in self.slots.iter_mut().zip(voices.iter_mut()) {
+            std::mem::swap(&mut slot.voice, voice);
+            slot.voice.set_model(self.model);
+            slot.peak = 0.0;
+            if !slot.is_free() {
+                let controls = slot.controls(s, channels);
+                slot.voice.set_controls(&controls);
+            }
+        }
+    }
+
     /// Sets the friction law of every voice (no allocation).
     pub fn set_model(&mut self, model: FrictionModel) {
         self.model = model;

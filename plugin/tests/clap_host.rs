@@ -546,24 +546,128 @@ fn same_input_same_output_after_reset_and_reactivation() {
     assert_eq!(first, other_instance, "another instance");
 }
 
+/// Renders `block`-sample buffers (events in the first) until `done(output so far, notes
+/// ended so far)` or `limit` of wall-clock time, sleeping a little between buffers so the
+/// builder thread can work as it would beside a real-time host. Returns the output and the
+/// ended notes; panics at the limit.
+fn render_until(
+    s: &mut Session,
+    block: usize,
+    events: &[(usize, Ev)],
+    limit: Duration,
+    done: &mut dyn FnMut(&Session, &[f32]) -> bool,
+) -> (Vec<f32>, Vec<host::Ended>) {
+    let start = Instant::now();
+    let (mut out, mut ended) = s.render(block, block, events);
+    while !done(s, &out) {
+        assert!(start.elapsed() < limit, "nothing happened in {limit:?}");
+        std::thread::sleep(Duration::from_millis(2));
+        let (more, more_ended) = s.render(block, block, &[]);
+        out.extend(more);
+        ended.extend(more_ended);
+    }
+    (out, ended)
+}
+
+/// The first exactly-zero sample of `out` (a held bowed note never gives one: the fade does).
+fn first_zero(out: &[f32]) -> Option<usize> {
+    out.iter().position(|&y| y == 0.0)
+}
+
 #[test]
-fn rebuild_parameters_request_a_restart() {
-    let mut s = Session::new(48_000.0, 512);
-    let quality = s.param("Quality");
-    s.render(512, 512, &[]);
-    assert!(!s.take_restart_request());
-    s.render(512, 512, &[(0, Ev::Param(quality.id, quality.max))]);
-    assert!(
-        s.take_restart_request(),
-        "quality change asks for a restart"
+fn instrument_change_hands_over_new_strings_while_a_note_plays() {
+    let rate = 48_000.0;
+    let mut s = Session::new(rate, 512);
+    let instrument = s.param("Instrument");
+    assert_eq!(
+        s.value_to_text(instrument.id, 0.0).as_deref(),
+        Some("Cello D (Dominant)")
     );
-    s.render(512, 512, &[]);
+    assert_eq!(
+        s.value_to_text(instrument.id, 1.0).as_deref(),
+        Some("Cello G")
+    );
+    let (before, _) = s.render(seconds(rate, 0.5), 512, &[(0, on(1, D3))]);
+    assert_eq!(
+        first_zero(&before[1000..]),
+        None,
+        "a held note has no zeros"
+    );
+    let (during, ended) = render_until(
+        &mut s,
+        512,
+        &[(0, Ev::Param(instrument.id, 1.0))],
+        Duration::from_secs(20),
+        &mut |_, out| first_zero(out).is_some_and(|i| out.len() > i + seconds(rate, 0.8)),
+    );
+    check_samples(&during, "instrument change");
+    assert!(ended.is_empty(), "the held note carries on: {ended:?}");
+    let zero = first_zero(&during).unwrap();
+    // The fade: 5 ms down to zero, ending at most one control block before the new strings.
+    let fade = seconds(rate, 0.005);
+    let level = |a: usize, b: usize| peak(&during[a..b]);
+    assert!(zero >= fade, "a fade precedes the swap");
+    assert!(
+        level(zero - fade / 4, zero) < 0.5 * level(0, zero - fade),
+        "faded out"
+    );
+    assert!(!s.take_restart_request(), "same latency: no restart needed");
+    // The note goes on at its pitch on the new string, as loud as before within a factor 3.
+    let after = &during[zero + seconds(rate, 0.3)..];
+    let f = peak_frequency(after, rate, 100.0, 200.0);
+    assert!(cents(f, D3_HZ).abs() < MAX_CENTS, "{f} Hz on the G string");
+    let (p_before, p_after) = (peak(&before[seconds(rate, 0.3)..]), peak(after));
+    assert!(
+        p_after > p_before / 3.0 && p_after < p_before * 3.0,
+        "{p_before} {p_after}"
+    );
+    // It is another string: a session that had the G string throughout differs from one that
+    // never changed.
+    let (d_only, _) = Session::new(rate, 512).render(seconds(rate, 1.0), 512, &[(0, on(1, D3))]);
+    let mut g = Session::new(rate, 512);
+    g.render(512, 512, &[(0, Ev::Param(instrument.id, 1.0))]);
+    // (The activation builds the G string at once.)
+    g.activate(rate, 512);
+    let (g_only, _) = g.render(seconds(rate, 1.0), 512, &[(0, on(1, D3))]);
+    assert_ne!(d_only, g_only);
+    let (_, ended) = s.render(1024, 512, &[(0, off(1, D3)), (512, Ev::Choke(-1, -1, -1))]);
+    assert_eq!(
+        ended.len(),
+        1,
+        "the note ends once, on the new string: {ended:?}"
+    );
+}
+
+#[test]
+fn quality_change_swaps_strings_then_asks_to_report_the_new_latency() {
+    let rate = 48_000.0;
+    let mut s = Session::new(rate, 512);
+    let quality = s.param("Quality");
+    s.render(seconds(rate, 0.3), 512, &[(0, on(1, D3))]);
+    assert!(!s.take_restart_request());
+    // Normal (the default) oversamples 48 kHz by 2 through a decimator with latency; Draft
+    // runs at 48 kHz without one.
+    let (out, ended) = render_until(
+        &mut s,
+        512,
+        &[(0, Ev::Param(quality.id, quality.min))],
+        Duration::from_secs(20),
+        &mut |s, _| s.take_restart_request(),
+    );
+    check_samples(&out, "quality change");
+    assert!(
+        first_zero(&out).is_some(),
+        "the output faded before the swap"
+    );
+    assert!(ended.is_empty(), "{ended:?}");
+    // The host restarts the plugin: the strings built already are kept, and the note that was
+    // playing is reported as ended by the re-activation's reset.
+    s.activate(rate, 512);
+    let (_, _) = s.render(512, 512, &[]);
     assert!(!s.take_restart_request(), "asked once");
-    s.activate(48_000.0, 512);
-    s.render(512, 512, &[]);
-    assert!(!s.take_restart_request(), "applied by the re-activation");
-    let (out, _) = s.render(9600, 512, &[(0, on(1, D3))]);
-    assert!(peak(&out) > 1e-3);
+    let (out, _) = s.render(seconds(rate, 0.6), 512, &[(0, on(2, D3))]);
+    let f = peak_frequency(&out[seconds(rate, 0.2)..], rate, 100.0, 200.0);
+    assert!(cents(f, D3_HZ).abs() < MAX_CENTS, "{f} Hz at draft quality");
 }
 
 #[test]
