@@ -5,6 +5,8 @@
 //! - [`voices`]: the fixed pool of 16 voices, note allocation, legato; [`slot`]: one voice and
 //!   its note (stroke, glide, vibrato, per-note expression → engine controls); [`notes`]: note ids,
 //!   wildcard patterns, the legato note stack.
+//! - [`factory`]: the factory presets (instrument plus bowing) as plugin states and VST3 preset
+//!   files.
 //! - [`envelope`]: the automatic bow stroke; [`strings`]: building the voices from the
 //!   instrument presets; [`handover`]: the builder thread and the hand-over of new voices.
 //! - `runtime`: the running instrument (pool, channels, control grid, gain ramp).
@@ -25,6 +27,7 @@
 
 pub mod controllers;
 pub mod envelope;
+pub mod factory;
 pub mod format;
 pub mod handover;
 pub mod notes;

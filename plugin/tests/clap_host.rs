@@ -750,3 +750,29 @@ fn bufs() -> clack_host::prelude::EventBuffer {
     }
     buf
 }
+
+#[test]
+fn factory_presets_load_exactly_and_play_in_tune() {
+    use rosin_plugin::factory::{factory_presets, state_bytes};
+    let rate = 48_000.0;
+    for preset in factory_presets().unwrap() {
+        let name = &preset.name;
+        let json = state_bytes(&preset.state().unwrap());
+        // nice-plug's CLAP state: the JSON's length (u64, little-endian), then the JSON.
+        let mut clap_state = (json.len() as u64).to_le_bytes().to_vec();
+        clap_state.extend_from_slice(&json);
+        let mut s = Session::new(rate, 512);
+        assert!(s.load(&clap_state, 64), "{name} loads");
+        assert_eq!(s.save(4096), clap_state, "{name}: the plugin keeps every value");
+        // A host re-activates after loading a project; the strings are then built at once.
+        s.activate(rate, 512);
+        let (out, _) = s.render(seconds(rate, 1.2), 512, &[(0, on(1, D3))]);
+        check_samples(&out, name);
+        let tail = &out[seconds(rate, 0.4)..];
+        assert!(peak(tail) > 1e-3, "{name} sounds");
+        let f = peak_frequency(tail, rate, 100.0, 200.0);
+        let c = cents(f, D3_HZ);
+        eprintln!("{name}: D3 at {f:.2} Hz ({c:+.1} cents)");
+        assert!(c.abs() < MAX_CENTS, "{name}: {f} Hz");
+    }
+}

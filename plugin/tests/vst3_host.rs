@@ -123,3 +123,69 @@ fn vst3_loads_plays_in_tune_and_restores_state() {
     assert!(peak_after > 1e-3, "plays after garbage states");
     other.stop_processing().unwrap();
 }
+
+/// The component state in vst3-host's state snapshot: a 16-byte magic, version, component
+/// length, controller length (u32 little-endian each), then the component's bytes.
+fn component(snapshot: &[u8]) -> &[u8] {
+    assert!(snapshot.starts_with(b"VST3HOST_STATE"), "a vst3-host snapshot");
+    let len = u32::from_le_bytes(snapshot[20..24].try_into().unwrap()) as usize;
+    &snapshot[28..28 + len]
+}
+
+#[test]
+fn vst3_factory_preset_files_load_and_play() {
+    use nice_plug::prelude::Vst3Plugin;
+    use rosin_plugin::factory::read_vstpreset;
+    let bundle = Bundle::new();
+    let dir = bundle.root.join("presets");
+    // The binary `cargo xtask bundle` runs to write target/bundled/presets/.
+    let status = std::process::Command::new(env!("CARGO_BIN_EXE_rosin-presets"))
+        .arg("--out-dir")
+        .arg(&dir)
+        .stdout(std::process::Stdio::null())
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    files.sort();
+    assert_eq!(files.len(), rosin_plugin::factory::FACTORY.len());
+    let class_id: String = rosin_plugin::Rosin::VST3_CLASS_ID
+        .iter()
+        .map(|b| format!("{b:02X}"))
+        .collect();
+    let mut host = new_host();
+    for file in &files {
+        assert_eq!(file.extension().unwrap(), "vstpreset");
+        let bytes = std::fs::read(file).unwrap();
+        let (id, component_state) = read_vstpreset(&bytes).unwrap();
+        assert_eq!(id, class_id, "{}", file.display());
+        let mut plugin = host.load_plugin(bundle.path()).unwrap();
+        plugin.load_state(component_state).unwrap();
+        let saved = plugin.save_state().unwrap();
+        assert_eq!(component(&saved), component_state, "{}", file.display());
+    }
+    // One of them played: the legato preset on the G string, stopped at D3.
+    let legato = files
+        .iter()
+        .find(|f| f.to_string_lossy().contains("Cello G - Legato"))
+        .expect("the legato preset");
+    let bytes = std::fs::read(legato).unwrap();
+    let mut plugin = host.load_plugin(bundle.path()).unwrap();
+    plugin.load_state(read_vstpreset(&bytes).unwrap().1).unwrap();
+    plugin.start_processing().unwrap();
+    plugin.send_midi_note(50, 100, MidiChannel::Ch1).unwrap();
+    let mut buffers = AudioBuffers::new(0, 2, BLOCK, RATE);
+    let mut left = Vec::new();
+    for _ in 0..(RATE as usize / BLOCK) {
+        plugin.process_audio(&mut buffers).unwrap();
+        check_samples(&buffers.outputs[0], "vst3 preset");
+        left.extend_from_slice(&buffers.outputs[0]);
+    }
+    plugin.stop_processing().unwrap();
+    let tail = &left[left.len() / 3..];
+    let f = peak_frequency(tail, RATE, 130.0, 165.0);
+    assert!(peak(tail) > 1e-3 && cents(f, D3_HZ).abs() < 10.0, "{f} Hz");
+}

@@ -1,7 +1,9 @@
 //! Bundler: `cargo xtask bundle rosin-plugin --release` builds the plugin and writes
 //! `target/bundled/rosin.clap`, `target/bundled/rosin.vst3` (names from `bundler.toml`) and
 //! `target/bundled/rosin-standalone`. nice-plug-xtask bundles only a binary named after the
-//! package, so the standalone, which it builds, is copied into `bundled/` here.
+//! package, so the standalone, which it builds, is copied into `bundled/` here, and the
+//! `rosin-presets` binary it builds too is run to write the factory presets as VST3 preset files
+//! into `target/bundled/presets/`.
 
 use std::path::PathBuf;
 
@@ -23,6 +25,17 @@ fn main() -> nice_plug_xtask::Result<()> {
             let bundled = target.join("bundled").join("rosin-standalone");
             std::fs::copy(&built, &bundled)?;
             eprintln!("Created a standalone binary at '{}'", bundled.display());
+        }
+        let presets = target.join(profile).join("rosin-presets");
+        let out_dir = target.join("bundled").join("presets");
+        let status = std::process::Command::new(&presets)
+            .arg("--out-dir")
+            .arg(&out_dir)
+            .stdout(std::process::Stdio::null())
+            .status()?;
+        if !status.success() {
+            let message = format!("{} failed ({status})", presets.display());
+            return Err(std::io::Error::other(message).into());
         }
     }
     Ok(())
