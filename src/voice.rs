@@ -40,7 +40,10 @@ pub struct Voice {
 }
 
 impl Voice {
-    /// Builds a voice for `config` at `host_rate_hz`. Allocates (delay lines, tables, FIR).
+    /// Builds a voice for `config` at `host_rate_hz`. Allocates (delay lines, tables, FIR) and
+    /// writes all of its memory once: fresh zeroed allocations are pages the kernel maps on
+    /// their first write, and a voice built off the audio thread and handed to it should not
+    /// take those page faults there, as its delay lines fill.
     pub fn new(config: &VoiceConfig, host_rate_hz: f64) -> Result<Self, ConfigError> {
         if !(MIN_HOST_RATE_HZ..=MAX_HOST_RATE_HZ).contains(&host_rate_hz) {
             return Err(ConfigError::new(
@@ -50,14 +53,16 @@ impl Voice {
         }
         let factor = oversampling_for(config.quality(), host_rate_hz);
         let string = BowedString::new(config, host_rate_hz * factor as f64)?;
-        Ok(Self {
+        let mut voice = Self {
             string,
             decimator: Decimator::new(factor),
             factor,
             host_rate_hz,
             faults: 0,
             last: Frame::default(),
-        })
+        };
+        voice.reset();
+        Ok(voice)
     }
 
     /// Sets the controls (ramped; see [`BowedString::set_controls`]).

@@ -68,6 +68,8 @@ fn plugin_meets_deadlines_with_live_control() {
             "8",
             "--seconds",
             "2",
+            "--swap-every",
+            "0.5",
             "--json",
         ],
     );
@@ -112,9 +114,10 @@ fn plugin_meets_deadlines_with_live_control() {
     assert!(num("peak") > 1e-3, "the plugin is silent: {r}");
     assert_eq!(num("faults"), 0.0, "{r}");
     assert!(num("plugin_voice_capacity") >= 8.0, "{r}");
-    // The friction model changed once (at 1 s), notes and retunings were delivered, every
-    // block was metered.
-    assert!(num("swaps") >= 1.0, "{r}");
+    // Swaps at 0.25, 0.75, 1.25 and 1.75 s: a friction-model change, an instrument change, a
+    // state load, a friction-model change. Notes and retunings were delivered, every block was
+    // metered.
+    assert!(num("swaps") >= 3.0, "{r}");
     assert!(num("commands") >= 8.0, "{r}");
     assert!(num("meters") >= 0.99 * blocks, "{r}");
 }

@@ -763,7 +763,11 @@ fn factory_presets_load_exactly_and_play_in_tune() {
         clap_state.extend_from_slice(&json);
         let mut s = Session::new(rate, 512);
         assert!(s.load(&clap_state, 64), "{name} loads");
-        assert_eq!(s.save(4096), clap_state, "{name}: the plugin keeps every value");
+        assert_eq!(
+            s.save(4096),
+            clap_state,
+            "{name}: the plugin keeps every value"
+        );
         // A host re-activates after loading a project; the strings are then built at once.
         s.activate(rate, 512);
         let (out, _) = s.render(seconds(rate, 1.2), 512, &[(0, on(1, D3))]);

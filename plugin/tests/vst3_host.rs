@@ -127,7 +127,10 @@ fn vst3_loads_plays_in_tune_and_restores_state() {
 /// The component state in vst3-host's state snapshot: a 16-byte magic, version, component
 /// length, controller length (u32 little-endian each), then the component's bytes.
 fn component(snapshot: &[u8]) -> &[u8] {
-    assert!(snapshot.starts_with(b"VST3HOST_STATE"), "a vst3-host snapshot");
+    assert!(
+        snapshot.starts_with(b"VST3HOST_STATE"),
+        "a vst3-host snapshot"
+    );
     let len = u32::from_le_bytes(snapshot[20..24].try_into().unwrap()) as usize;
     &snapshot[28..28 + len]
 }
@@ -174,7 +177,9 @@ fn vst3_factory_preset_files_load_and_play() {
         .expect("the legato preset");
     let bytes = std::fs::read(legato).unwrap();
     let mut plugin = host.load_plugin(bundle.path()).unwrap();
-    plugin.load_state(read_vstpreset(&bytes).unwrap().1).unwrap();
+    plugin
+        .load_state(read_vstpreset(&bytes).unwrap().1)
+        .unwrap();
     plugin.start_processing().unwrap();
     plugin.send_midi_note(50, 100, MidiChannel::Ch1).unwrap();
     let mut buffers = AudioBuffers::new(0, 2, BLOCK, RATE);

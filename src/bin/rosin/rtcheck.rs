@@ -258,7 +258,7 @@ fn print_report(r: &Report) {
             .plugin_voice_capacity
             .map_or("an unknown number of".to_string(), |c| c.to_string());
         println!(
-            "through the plugin {path}: {} notes held, {capacity} voices in its pool (more notes steal the oldest); instrument swaps are friction-model parameter changes; peak {:.3}",
+            "through the plugin {path}: {} notes held, {capacity} voices in its pool (more notes steal the oldest); instrument swaps are friction-model changes, instrument changes and state loads in turn (the last two hand new strings over inside the plugin); peak {:.3}",
             r.voices, r.peak
         );
     }

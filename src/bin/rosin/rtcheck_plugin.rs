@@ -17,8 +17,12 @@
 //!   49 notes on further MIDI channels), one note replaced by another every 50 blocks;
 //! - glides: every 20 blocks a per-note tuning expression moves one held note to another pitch
 //!   without re-bowing it (the plugin's pitch change without a new stroke);
-//! - instrument swaps: the plugin swaps its own voices internally, so a swap here is a change of
-//!   its "Friction model" parameter (thermal ↔ friction curve) every `--swap-every` seconds.
+//! - instrument swaps, every `--swap-every` seconds, three kinds in turn: a change of the
+//!   "Friction model" parameter (thermal ↔ friction curve, no new strings); a change of the
+//!   "Instrument" parameter (cello D ↔ cello G: the plugin builds new strings on its builder
+//!   thread and its audio thread takes them over from a wait-free queue, fading out and handing
+//!   the old ones back); and a state load on the main thread while the audio thread plays (two
+//!   states saved before the run, differing in the instrument, so a load is also a hand-over).
 //!
 //! The plugin's pool is fixed ([`Report::plugin_voice_capacity`], from CLAP's voice-info): more
 //! notes than that steal the oldest, so the cost stops growing there. A "fault" is a block whose
@@ -41,6 +45,7 @@ use crate::rtcheck::{become_audio_thread, BlockStats, Pacer, Report, RunOptions}
 use crate::CliError;
 use atomic_float::AtomicF64;
 use clack_extensions::params::{ParamInfoBuffer, PluginParams};
+use clack_extensions::state::PluginState;
 use clack_extensions::thread_check::{HostThreadCheck, HostThreadCheckImpl};
 use clack_extensions::voice_info::PluginVoiceInfo;
 use clack_host::events::event_types::{
@@ -87,7 +92,8 @@ struct HostShared {
 }
 
 impl SharedHandler<'_> for HostShared {
-    /// Ignored: the harness changes no parameter that needs new strings.
+    /// Ignored: the harness changes no parameter that changes the plugin's latency (the
+    /// instrument swaps keep the quality), and the plugin needs no restart for anything else.
     fn request_restart(&self) {}
     fn request_process(&self) {}
     fn request_callback(&self) {
@@ -141,6 +147,8 @@ enum Command {
     /// The friction-model parameter's new value; `swap`: an instrument swap (not the setting
     /// at the start).
     Model { value: f64, swap: bool },
+    /// The instrument parameter's new value (an instrument swap).
+    Instrument { value: f64 },
 }
 
 /// A note as CLAP addresses it.
@@ -244,6 +252,10 @@ struct Params {
     model: ClapId,
     /// Its values for the thermal model and the friction curve.
     model_values: [f64; 2],
+    /// "Instrument".
+    instrument: ClapId,
+    /// Its values for the cello D and the cello G.
+    instrument_values: [f64; 2],
 }
 
 /// Controls shared between the control and audio threads.
@@ -332,12 +344,13 @@ fn find_params(instance: &mut PluginInstance<RtHost>, path: &Path) -> Result<Par
             CliError::input(format!("{}: the plugin has no parameters", path.display()))
         })?;
     let handle = instance.plugin_handle();
-    let mut found: [Option<Mapped>; 4] = [None; 4];
-    const NAMES: [&str; 4] = [
+    let mut found: [Option<Mapped>; 5] = [None; 5];
+    const NAMES: [&str; 5] = [
         "Bow force",
         "Bow velocity",
         "Bow position",
         "Friction model",
+        "Instrument",
     ];
     for i in 0..ext.count(&handle) {
         let mut buf = ParamInfoBuffer::new();
@@ -361,23 +374,77 @@ fn find_params(instance: &mut PluginInstance<RtHost>, path: &Path) -> Result<Par
             ))
         })
     };
-    let (force, velocity, beta, model) = (get(0)?, get(1)?, get(2)?, get(3)?);
-    let model_value = |text: &CStr| {
-        ext.text_to_value(&handle, model.id, text).ok_or_else(|| {
+    let (force, velocity, beta, model, instrument) = (get(0)?, get(1)?, get(2)?, get(3)?, get(4)?);
+    let value = |param: Mapped, text: &CStr| {
+        ext.text_to_value(&handle, param.id, text).ok_or_else(|| {
             CliError::input(format!(
-                "{}: the friction model parameter does not know {text:?}",
+                "{}: a parameter does not know {text:?}; is it this version of Rosin?",
                 path.display()
             ))
         })
     };
-    let model_values = [model_value(c"Thermal")?, model_value(c"Friction curve")?];
+    let model_values = [value(model, c"Thermal")?, value(model, c"Friction curve")?];
+    let instrument_values = [
+        value(instrument, c"Cello D (Dominant)")?,
+        value(instrument, c"Cello G")?,
+    ];
     Ok(Params {
         force,
         velocity,
         beta,
         model: model.id,
         model_values,
+        instrument: instrument.id,
+        instrument_values,
     })
+}
+
+/// The plugin's state with friction model `model` (index in [`Params::model_values`]) and each
+/// instrument of [`Params::instrument_values`], made on the inactive plugin's main thread by
+/// setting the two parameters (`flush`) and saving. Leaves the plugin at the first instrument.
+fn saved_states(
+    instance: &mut PluginInstance<RtHost>,
+    params: &Params,
+    model: usize,
+    path: &Path,
+) -> Result<[Vec<u8>; 2], CliError> {
+    let fail = |what: &str| CliError::other(format!("{}: {what}", path.display()));
+    let shared = instance.plugin_shared_handle();
+    let params_ext = shared
+        .get_extension::<PluginParams>()
+        .ok_or_else(|| fail("no parameter extension"))?;
+    let state_ext = shared
+        .get_extension::<PluginState>()
+        .ok_or_else(|| fail("no state extension"))?;
+    let set_instrument = |instance: &mut PluginInstance<RtHost>, i: usize| {
+        let mut events = EventBuffer::with_capacity(2);
+        events.push(&ParamValueEvent::new(
+            0,
+            params.model,
+            Pckn::match_all(),
+            params.model_values[model],
+        ));
+        events.push(&ParamValueEvent::new(
+            0,
+            params.instrument,
+            Pckn::match_all(),
+            params.instrument_values[i],
+        ));
+        let mut handle = instance
+            .inactive_plugin_handle()
+            .ok_or_else(|| fail("not inactive"))?;
+        params_ext.flush(&mut handle, &events.as_input(), &mut OutputEvents::void());
+        Ok::<_, CliError>(())
+    };
+    let mut states = [Vec::new(), Vec::new()];
+    for (i, state) in states.iter_mut().enumerate() {
+        set_instrument(instance, i)?;
+        state_ext
+            .save(&instance.plugin_handle(), state)
+            .map_err(|_| fail("cannot save its state"))?;
+    }
+    set_instrument(instance, 0)?;
+    Ok(states)
 }
 
 /// The friction model's index in [`Params::model_values`].
@@ -438,6 +505,11 @@ fn run_instance(
         self_test,
     } = *options;
     let params = find_params(instance, path)?;
+    let states = saved_states(instance, &params, model_index(model), path)?;
+    let state_ext = instance
+        .plugin_shared_handle()
+        .get_extension::<PluginState>()
+        .expect("checked by saved_states");
     let stopped = instance
         .activate(
             |_, _| (),
@@ -519,6 +591,8 @@ fn run_instance(
     let mut k = 0u64;
     let started = Instant::now();
     let swap_blocks = (swap_every_s / period.as_secs_f64()).round() as u64;
+    let mut swap_count = 0u64;
+    let mut instrument_now = 0;
     const TUNINGS: [f64; 3] = [2.0, -1.0, 0.0];
     while !shared.stop.load(Ordering::Acquire) && !audio.is_finished() {
         k += 1;
@@ -560,17 +634,50 @@ fn run_instance(
                 s.commands.fetch_add(1, Ordering::Relaxed);
             }
         }
-        // Instrument swap: the other friction model (the first one half an interval in).
+        // Instrument swaps (the first one half an interval in), three kinds in turn.
         if swap_blocks > 0 && k % swap_blocks == swap_blocks / 2 {
-            let other = 1 - model_now;
-            if cmd_tx
-                .push(Command::Model {
-                    value: params.model_values[other],
-                    swap: true,
-                })
-                .is_ok()
-            {
-                model_now = other;
+            match swap_count % 3 {
+                // The other friction model.
+                0 => {
+                    let other = 1 - model_now;
+                    let cmd = Command::Model {
+                        value: params.model_values[other],
+                        swap: true,
+                    };
+                    if cmd_tx.push(cmd).is_ok() {
+                        model_now = other;
+                        swap_count += 1;
+                    }
+                }
+                // The other instrument: new strings, handed over inside the plugin.
+                1 => {
+                    let other = 1 - instrument_now;
+                    let cmd = Command::Instrument {
+                        value: params.instrument_values[other],
+                    };
+                    if cmd_tx.push(cmd).is_ok() {
+                        instrument_now = other;
+                        swap_count += 1;
+                    }
+                }
+                // A state load on this (the main) thread while the audio thread plays: the
+                // other instrument, and the starting friction model.
+                _ => {
+                    let other = 1 - instrument_now;
+                    let mut reader = &states[other][..];
+                    state_ext
+                        .load(&instance.plugin_handle(), &mut reader)
+                        .map_err(|_| {
+                            CliError::other(format!(
+                                "{}: a saved state did not load",
+                                path.display()
+                            ))
+                        })?;
+                    instrument_now = other;
+                    model_now = model_index(model);
+                    swap_count += 1;
+                    s.swaps.fetch_add(1, Ordering::Relaxed);
+                }
             }
         }
         if instance.access_shared_handler(|h| h.callback_requested.swap(false, Ordering::AcqRel)) {
@@ -740,6 +847,11 @@ impl AudioThread {
                         let id = params.model;
                         events.push(&ParamValueEvent::new(0, id, Pckn::match_all(), value));
                         s.swaps.fetch_add(u64::from(swap), Ordering::Relaxed);
+                    }
+                    Command::Instrument { value } => {
+                        let id = params.instrument;
+                        events.push(&ParamValueEvent::new(0, id, Pckn::match_all(), value));
+                        s.swaps.fetch_add(1, Ordering::Relaxed);
                     }
                 }
             }
