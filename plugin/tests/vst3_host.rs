@@ -29,7 +29,10 @@ struct Bundle {
 impl Bundle {
     fn new() -> Self {
         let library = host::cdylib_path();
-        let root = std::env::temp_dir().join(format!("rosin-vst3-test-{}", std::process::id()));
+        // One folder per bundle: the tests run in parallel in this process.
+        static NEXT: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+        let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let root = std::env::temp_dir().join(format!("rosin-vst3-test-{}-{n}", std::process::id()));
         let path = root.join("rosin.vst3");
         let binary_dir = path.join("Contents").join("x86_64-linux");
         std::fs::create_dir_all(&binary_dir).unwrap();
