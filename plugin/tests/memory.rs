@@ -1,0 +1,143 @@
+//! Instance memory (the target: under 32 MiB per instance), counted by a global allocator
+//! around the plugin hosted in-process through its CLAP entry: the heap the instance holds once
+//! activated and playing 16 notes, for every quality at 48 kHz and at the extreme host rates,
+//! and the peak while new strings are being handed over (old, new and in-flight voices at once).
+//! Memory is deterministic, so it is asserted; `--nocapture` prints the figures.
+
+mod host;
+
+use host::{Ev, Session};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::{Duration, Instant};
+
+/// Counts the bytes allocated and not yet freed, and their peak.
+struct Counting;
+
+static LIVE: AtomicUsize = AtomicUsize::new(0);
+static PEAK: AtomicUsize = AtomicUsize::new(0);
+
+// SAFETY: forwards to the system allocator; the counters are only statistics.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        let p = unsafe { System.alloc(layout) };
+        if !p.is_null() {
+            let live = LIVE.fetch_add(layout.size(), Ordering::Relaxed) + layout.size();
+            PEAK.fetch_max(live, Ordering::Relaxed);
+        }
+        p
+    }
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        let p = unsafe { System.alloc_zeroed(layout) };
+        if !p.is_null() {
+            let live = LIVE.fetch_add(layout.size(), Ordering::Relaxed) + layout.size();
+            PEAK.fetch_max(live, Ordering::Relaxed);
+        }
+        p
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) };
+        LIVE.fetch_sub(layout.size(), Ordering::Relaxed);
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        let p = unsafe { System.realloc(ptr, layout, new_size) };
+        if !p.is_null() {
+            LIVE.fetch_sub(layout.size(), Ordering::Relaxed);
+            let live = LIVE.fetch_add(new_size, Ordering::Relaxed) + new_size;
+            PEAK.fetch_max(live, Ordering::Relaxed);
+        }
+        p
+    }
+}
+
+#[global_allocator]
+static ALLOCATOR: Counting = Counting;
+
+/// The counters are global: one test at a time.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// The limit per instance.
+const LIMIT_BYTES: usize = 32 << 20;
+/// Bytes per MiB.
+const MIB: f64 = (1 << 20) as f64;
+
+/// Sixteen notes (D3 up), held.
+fn sixteen_notes() -> Vec<(usize, Ev)> {
+    (0..16)
+        .map(|i| (0, Ev::On(i, 0, 50 + i as i16, 0.8)))
+        .collect()
+}
+
+/// An instance activated at `rate` with quality `quality` ("Draft", "Normal", "High"), playing
+/// 16 notes; returns it and the bytes it holds.
+fn playing(rate: f64, quality: &str) -> (Session, usize) {
+    let before = LIVE.load(Ordering::SeqCst);
+    let mut s = Session::new(rate, 512);
+    let q = s.param("Quality");
+    let value = s.text_to_value(q.id, quality).expect("a quality");
+    s.render(512, 512, &[(0, Ev::Param(q.id, value))]);
+    // The re-activation builds the strings of that quality at once.
+    s.activate(rate, 512);
+    s.render(4096, 512, &sixteen_notes());
+    let held = LIVE.load(Ordering::SeqCst) - before;
+    (s, held)
+}
+
+#[test]
+fn an_instance_stays_under_32_mib() {
+    let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    for (rate, quality) in [
+        (48_000.0, "Draft"),
+        (48_000.0, "Normal"),
+        (48_000.0, "High"),
+        (44_100.0, "High"),
+        (192_000.0, "High"),
+        (768_000.0, "High"),
+        (1_000.0, "High"),
+    ] {
+        let (s, held) = playing(rate, quality);
+        eprintln!(
+            "{quality} at {rate} Hz, 16 notes: {:.2} MiB",
+            held as f64 / MIB
+        );
+        assert!(held < LIMIT_BYTES, "{quality} at {rate} Hz: {held} bytes");
+        drop(s);
+    }
+}
+
+#[test]
+fn a_hand_over_stays_under_32_mib_at_its_peak() {
+    let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let rate = 48_000.0;
+    let (mut s, held) = playing(rate, "High");
+    let instrument = s.param("Instrument");
+    PEAK.store(LIVE.load(Ordering::SeqCst), Ordering::SeqCst);
+    let base = LIVE.load(Ordering::SeqCst) - held;
+    // Change the instrument and play on until the output shows the fade (an exact zero).
+    let (out, _) = s.render(512, 512, &[(0, Ev::Param(instrument.id, 1.0))]);
+    let mut swapped = out.contains(&0.0);
+    let start = Instant::now();
+    while !swapped {
+        assert!(start.elapsed() < Duration::from_secs(20), "no hand-over");
+        std::thread::sleep(Duration::from_millis(2));
+        let (out, _) = s.render(512, 512, &[]);
+        swapped = out.contains(&0.0);
+    }
+    // Let the builder free the old strings.
+    std::thread::sleep(Duration::from_millis(100));
+    s.render(512, 512, &[]);
+    let peak = PEAK.load(Ordering::SeqCst) - base;
+    let after = LIVE.load(Ordering::SeqCst) - base;
+    eprintln!(
+        "hand-over at high quality, 48 kHz: {:.2} MiB before, peak {:.2} MiB, {:.2} MiB after",
+        held as f64 / MIB,
+        peak as f64 / MIB,
+        after as f64 / MIB
+    );
+    assert!(peak < LIMIT_BYTES, "{peak} bytes at the peak");
+    // The old strings were freed: the instance holds what it held before, give or take.
+    assert!(
+        after < held + held / 4,
+        "{after} bytes after, {held} before"
+    );
+}
