@@ -780,3 +780,37 @@ fn factory_presets_load_exactly_and_play_in_tune() {
         assert!(c.abs() < MAX_CENTS, "{name}: {f} Hz");
     }
 }
+
+#[test]
+fn a_state_load_while_playing_hands_over_and_the_note_carries_on() {
+    use rosin_plugin::factory::{factory_presets, state_bytes};
+    let rate = 48_000.0;
+    let legato = factory_presets()
+        .unwrap()
+        .into_iter()
+        .find(|p| p.name == "Cello G - Legato")
+        .unwrap();
+    let json = state_bytes(&legato.state().unwrap());
+    let mut state = (json.len() as u64).to_le_bytes().to_vec();
+    state.extend_from_slice(&json);
+    let mut s = Session::new(rate, 512);
+    let (before, _) = s.render(seconds(rate, 0.5), 512, &[(0, on(1, D3))]);
+    assert_eq!(first_zero(&before[1000..]), None);
+    // The host loads a preset on its main thread between two process calls.
+    assert!(s.load(&state, 4096));
+    let instrument = s.param("Instrument");
+    assert_eq!(
+        s.value(instrument.id),
+        Some(1.0),
+        "the G string is selected"
+    );
+    let (during, ended) = render_until(&mut s, 512, &[], Duration::from_secs(20), &mut |_, out| {
+        first_zero(out).is_some_and(|i| out.len() > i + seconds(rate, 0.8))
+    });
+    check_samples(&during, "state load");
+    assert!(ended.is_empty(), "the held note carries on: {ended:?}");
+    assert!(!s.take_restart_request(), "same quality: no restart");
+    let after = &during[first_zero(&during).unwrap() + seconds(rate, 0.3)..];
+    let f = peak_frequency(after, rate, 100.0, 200.0);
+    assert!(cents(f, D3_HZ).abs() < MAX_CENTS, "{f} Hz on the G string");
+}
