@@ -3,6 +3,11 @@
 //! activated and playing 16 notes, for every quality at 48 kHz and at the extreme host rates,
 //! and the peak while new strings are being handed over (old, new and in-flight voices at once).
 //! Memory is deterministic, so it is asserted; `--nocapture` prints the figures.
+//!
+//! Release builds only (the README's test command): in debug builds nice-plug's
+//! `assert_process_allocs` installs its own global allocator, which aborts on any allocation in
+//! `process`, and a binary has one.
+#![cfg(not(debug_assertions))]
 
 mod host;
 
