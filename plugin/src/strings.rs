@@ -50,14 +50,24 @@ pub struct BuildKey {
 }
 
 impl BuildKey {
-    /// The key for the current parameter values at `sample_rate_hz`.
+    /// The key for the current parameter values at `sample_rate_hz`. A non-finite contact
+    /// value (a host may send NaN) reads as the parameter's default, so that keys always
+    /// compare equal to themselves and a NaN never asks for new strings over and over.
     pub fn from_params(params: &RosinParams, sample_rate_hz: f64) -> Self {
+        let contact = rosin::ContactConfig::default();
+        let finite_or = |x: f64, default: f64| if x.is_finite() { x } else { default };
         Self {
             sample_rate_hz,
             instrument: params.instrument.value(),
             quality: params.quality.value().quality(),
-            contact_radius_at_1n_m: f64::from(params.advanced.contact_radius_um.value()) / UM_PER_M,
-            mu_scale: f64::from(params.advanced.mu_scale.value()),
+            contact_radius_at_1n_m: finite_or(
+                f64::from(params.advanced.contact_radius_um.value()) / UM_PER_M,
+                contact.contact_radius_at_1n_m,
+            ),
+            mu_scale: finite_or(
+                f64::from(params.advanced.mu_scale.value()),
+                contact.mu_scale,
+            ),
         }
     }
 
@@ -184,5 +194,27 @@ mod tests {
         assert_eq!(d.string.f0_hz, 146.8);
         assert_eq!(g.string.f0_hz, 98.0);
         assert!(g.string.impedance_kg_per_s > d.string.impedance_kg_per_s);
+    }
+
+    #[test]
+    fn a_nan_contact_value_gives_a_key_equal_to_itself() {
+        use nice_plug::prelude::Params;
+        // The wrappers drop non-finite host values, so a NaN can only be planted through
+        // nice-plug's internal setter.
+        let params = RosinParams::default();
+        for (id, ptr, _) in params.param_map() {
+            if id == "contact_radius" || id == "mu_scale" {
+                // SAFETY: `ptr` points into `params`, alive here.
+                unsafe { ptr._internal_set_normalized_value(f32::NAN) };
+            }
+        }
+        assert!(params.advanced.contact_radius_um.value().is_nan());
+        let key = BuildKey::from_params(&params, 48_000.0);
+        assert_eq!(
+            key, key,
+            "a NaN would ask the builder for new strings every poll"
+        );
+        assert!(!key.differs_from_params(&params));
+        assert_eq!(key.contact_radius_at_1n_m, 250e-6);
     }
 }
