@@ -6,8 +6,9 @@
 //! back through a second queue, to be dropped on the builder thread.
 //!
 //! The builder wakes every [`POLL_INTERVAL`] and compares the parameters (atomics) with the key
-//! of the strings it last built or was told about; nothing on the audio thread signals, locks or
-//! waits. Strings that arrive for another sample rate (the plugin was re-activated meanwhile) or
+//! of the strings it last built or was told about, and builds once the parameters have stayed
+//! the same for one poll (an automated sweep of the contact radius builds its end point, not every
+//! value on the way); nothing on the audio thread signals, locks or waits. Strings that arrive for another sample rate (the plugin was re-activated meanwhile) or
 //! for the key already playing are handed straight back.
 
 use crate::params::RosinParams;
@@ -135,6 +136,8 @@ fn run(
 ) {
     // Strings built but not yet taken (the queue was full).
     let mut waiting: Option<Strings> = None;
+    // The key the parameters gave at the previous poll.
+    let mut previous: Option<BuildKey> = None;
     while !shared.stop.load(Ordering::Acquire) {
         while let Ok(old) = returned.pop() {
             drop(old);
@@ -148,8 +151,10 @@ fn run(
         let rate = shared.sample_rate_hz.load(Ordering::Acquire);
         if waiting.is_none() && rate > 0.0 {
             let key = BuildKey::from_params(params, rate);
+            let settled = previous == Some(key);
+            previous = Some(key);
             let newest = *lock(&shared.newest);
-            if newest != Some(key) {
+            if settled && newest != Some(key) {
                 // A key the engine refuses (it cannot happen with the parameters' ranges) is
                 // remembered as built, so that it is not retried every poll.
                 if let Ok(strings) = build_strings(&key) {
