@@ -93,6 +93,7 @@ impl FactoryPreset {
     }
 
     /// The plugin state of this preset: every parameter, from its text or its default.
+    /// Allocates.
     pub fn state(&self) -> Result<PluginState, String> {
         let defaults = RosinParams::default();
         let map = defaults.param_map();
@@ -197,7 +198,7 @@ const VSTPRESET_HEADER_LEN: usize = 4 + 4 + 32 + 8;
 const VSTPRESET_VERSION: i32 = 1;
 
 /// A VST3 preset file (Steinberg's "Preset Format": header, chunk data, chunk list) holding
-/// `component_state` as its component-state chunk (`Comp`) for the class `class_id`.
+/// `component_state` as its component-state chunk (`Comp`) for the class `class_id`. Allocates.
 pub fn vstpreset(class_id: &[u8; 16], component_state: &[u8]) -> Vec<u8> {
     let mut out = Vec::with_capacity(VSTPRESET_HEADER_LEN + component_state.len() + 32);
     out.extend_from_slice(b"VST3");

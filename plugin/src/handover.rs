@@ -77,6 +77,7 @@ pub struct Builder {
 
 impl Builder {
     /// Starts the builder thread for `params`; returns it and the audio thread's queue ends.
+    /// Allocates (in `activate`).
     pub fn spawn(params: Arc<RosinParams>) -> std::io::Result<(Self, AudioEnds)> {
         let (incoming_tx, incoming) = rtrb::RingBuffer::new(INCOMING_CAPACITY);
         let (returned, returned_rx) = rtrb::RingBuffer::new(RETURNED_CAPACITY);
