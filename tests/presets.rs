@@ -91,3 +91,30 @@ fn malformed_presets_name_file_field_and_reason() {
         "{e}"
     );
 }
+
+/// Every shipped string, bowed from rest as in the paper's runs (thermal model, 0.05 m/s,
+/// β 0.11) with the cello D's 0.3 N scaled by its impedance (Schelleng's force limits scale with
+/// Z0), settles into Helmholtz motion: one slip per period at its own pitch. The violin strings'
+/// torsion is estimated ([E] in their files), so this is the check that their data make a
+/// playable string.
+#[test]
+fn every_shipped_string_gives_helmholtz_motion_at_a_scaled_bow_force() {
+    use rosin::classify::Regime;
+    use rosin::research::{run, RunSpec};
+    let cello_d = Preset::load(&presets_dir().join("cello-d.toml")).unwrap();
+    let z_ref = cello_d.string.impedance_kg_per_s;
+    for entry in std::fs::read_dir(presets_dir()).unwrap() {
+        let path = entry.unwrap().path();
+        if !path.extension().is_some_and(|e| e == "toml") {
+            continue;
+        }
+        let p = Preset::load(&path).unwrap();
+        let force_n = 0.3 * p.string.impedance_kg_per_s / z_ref;
+        let spec = RunSpec::paper(rosin::FrictionModel::Thermal, 0.11, force_n);
+        let out = run(&p.voice_config(), &spec, false).unwrap();
+        let c = &out.classification;
+        eprintln!("{}: {force_n:.3} N -> {c:?}", path.display());
+        assert_eq!(c.regime, Regime::Helmholtz, "{}: {c:?}", path.display());
+        assert_eq!(c.slips_per_period, 1, "{}", path.display());
+    }
+}

@@ -35,7 +35,7 @@ pub const SCHEMA_VERSION: u32 = 1;
 
 /// Every factory preset: its path in the repository (for errors) and its text. A test checks
 /// that this is `presets/factory/*.toml`.
-pub const FACTORY: [(&str, &str); 6] = [
+pub const FACTORY: [(&str, &str); 8] = [
     (
         "presets/factory/cello-d-paper.toml",
         include_str!("../../presets/factory/cello-d-paper.toml"),
@@ -59,6 +59,14 @@ pub const FACTORY: [(&str, &str); 6] = [
     (
         "presets/factory/cello-g-controllers.toml",
         include_str!("../../presets/factory/cello-g-controllers.toml"),
+    ),
+    (
+        "presets/factory/violin-d-singing.toml",
+        include_str!("../../presets/factory/violin-d-singing.toml"),
+    ),
+    (
+        "presets/factory/violin-a-legato.toml",
+        include_str!("../../presets/factory/violin-a-legato.toml"),
     ),
 ];
 

@@ -76,6 +76,14 @@ pub enum InstrumentChoice {
     #[id = "cello-g"]
     #[name = "Cello G"]
     CelloG,
+    /// `presets/violin-d.toml`: a violin D string (293.7 Hz).
+    #[id = "violin-d"]
+    #[name = "Violin D"]
+    ViolinD,
+    /// `presets/violin-a.toml`: a violin A string (440 Hz).
+    #[id = "violin-a"]
+    #[name = "Violin A"]
+    ViolinA,
 }
 
 /// How the bow follows the notes.

@@ -15,7 +15,7 @@ const UM_PER_M: f64 = 1e6;
 
 /// Every instrument preset compiled into the plugin: its choice, its path in the repository
 /// (for error messages) and its text. A test checks that this covers `presets/*.toml`.
-pub const INSTRUMENTS: [(InstrumentChoice, &str, &str); 2] = [
+pub const INSTRUMENTS: [(InstrumentChoice, &str, &str); 4] = [
     (
         InstrumentChoice::CelloD,
         "presets/cello-d.toml",
@@ -25,6 +25,16 @@ pub const INSTRUMENTS: [(InstrumentChoice, &str, &str); 2] = [
         InstrumentChoice::CelloG,
         "presets/cello-g.toml",
         include_str!("../../presets/cello-g.toml"),
+    ),
+    (
+        InstrumentChoice::ViolinD,
+        "presets/violin-d.toml",
+        include_str!("../../presets/violin-d.toml"),
+    ),
+    (
+        InstrumentChoice::ViolinA,
+        "presets/violin-a.toml",
+        include_str!("../../presets/violin-a.toml"),
     ),
 ];
 

@@ -770,14 +770,24 @@ fn factory_presets_load_exactly_and_play_in_tune() {
         );
         // A host re-activates after loading a project; the strings are then built at once.
         s.activate(rate, 512);
-        let (out, _) = s.render(seconds(rate, 1.2), 512, &[(0, on(1, D3))]);
+        // The note of the preset's open string (D3, G2, D4 or A4).
+        let instrument = s.param("Instrument");
+        let index = s.value(instrument.id).unwrap() as usize;
+        let (_, path, text) = rosin_plugin::strings::INSTRUMENTS[index];
+        let open_hz = rosin::preset::Preset::from_toml_str(text, std::path::Path::new(path))
+            .unwrap()
+            .string
+            .f0_hz;
+        let key = (69.0 + 12.0 * (open_hz / 440.0).log2()).round();
+        let note_hz = 440.0 * 2f64.powf((key - 69.0) / 12.0);
+        let (out, _) = s.render(seconds(rate, 1.2), 512, &[(0, on(1, key as i16))]);
         check_samples(&out, name);
         let tail = &out[seconds(rate, 0.4)..];
         assert!(peak(tail) > 1e-3, "{name} sounds");
-        let f = peak_frequency(tail, rate, 100.0, 200.0);
-        let c = cents(f, D3_HZ);
-        eprintln!("{name}: D3 at {f:.2} Hz ({c:+.1} cents)");
-        assert!(c.abs() < MAX_CENTS, "{name}: {f} Hz");
+        let f = peak_frequency(tail, rate, note_hz / 1.3, note_hz * 1.3);
+        let c = cents(f, note_hz);
+        eprintln!("{name}: key {key} at {f:.2} Hz ({c:+.1} cents)");
+        assert!(c.abs() < MAX_CENTS, "{name}: {f} Hz for {note_hz:.2} Hz");
     }
 }
 
