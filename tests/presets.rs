@@ -105,7 +105,7 @@ fn every_shipped_string_gives_helmholtz_motion_at_a_scaled_bow_force() {
     let z_ref = cello_d.string.impedance_kg_per_s;
     for entry in std::fs::read_dir(presets_dir()).unwrap() {
         let path = entry.unwrap().path();
-        if !path.extension().is_some_and(|e| e == "toml") {
+        if path.extension().is_none_or(|e| e != "toml") {
             continue;
         }
         let p = Preset::load(&path).unwrap();

@@ -772,7 +772,7 @@ fn factory_presets_load_exactly_and_play_in_tune() {
         s.activate(rate, 512);
         // The note of the preset's open string (D3, G2, D4 or A4).
         let instrument = s.param("Instrument");
-        let index = s.value(instrument.id).unwrap() as usize;
+        let index = s.value(instrument.id).unwrap().round() as usize;
         let (_, path, text) = rosin_plugin::strings::INSTRUMENTS[index];
         let open_hz = rosin::preset::Preset::from_toml_str(text, std::path::Path::new(path))
             .unwrap()
@@ -809,10 +809,11 @@ fn a_state_load_while_playing_hands_over_and_the_note_carries_on() {
     // The host loads a preset on its main thread between two process calls.
     assert!(s.load(&state, 4096));
     let instrument = s.param("Instrument");
+    let selected = s.value(instrument.id).unwrap();
     assert_eq!(
-        s.value(instrument.id),
-        Some(1.0),
-        "the G string is selected"
+        selected.round(),
+        1.0,
+        "the G string is selected: {selected}"
     );
     let (during, ended) = render_until(&mut s, 512, &[], Duration::from_secs(20), &mut |_, out| {
         first_zero(out).is_some_and(|i| out.len() > i + seconds(rate, 0.8))
