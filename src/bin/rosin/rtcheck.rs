@@ -99,26 +99,14 @@ pub struct Report {
     pub voices: usize,
     /// Friction model.
     pub model: &'static str,
-    /// Block period (µs).
-    pub deadline_us: f64,
-    /// Median block processing time (µs).
-    pub p50_us: f64,
-    /// 99th percentile (µs).
-    pub p99_us: f64,
-    /// 99.9th percentile (µs).
-    pub p999_us: f64,
-    /// Longest block (µs).
-    pub max_us: f64,
-    /// Blocks whose processing took longer than the deadline.
-    pub misses: u64,
-    /// Blocks measured.
-    pub blocks: u64,
+    /// Block times: deadline, percentiles, misses, CPU load (their fields appear in the JSON
+    /// at this level).
+    #[serde(flatten)]
+    pub stats: BlockStats,
     /// Whether the audio thread got real-time (SCHED_FIFO) priority.
     pub realtime_priority: bool,
     /// With --find-max: the largest voice count meeting the criterion; else null.
     pub max_voices: Option<usize>,
-    /// Mean processing time as a percentage of the block period (one core).
-    pub cpu_load_percent: f64,
     /// Whether the audio and control threads were pinned to separate cores.
     pub pinned: bool,
     /// Instrument swaps completed through the wait-free hand-over.
@@ -235,11 +223,17 @@ pub fn run(args: Args) -> Result<(), CliError> {
 fn print_report(r: &Report) {
     println!(
         "{} voices, {} model, {} Hz, {}-sample blocks: deadline {:.1} µs",
-        r.voices, r.model, r.sample_rate, r.block, r.deadline_us
+        r.voices, r.model, r.sample_rate, r.block, r.stats.deadline_us
     );
     println!(
         "block time p50 {:.1} µs, p99 {:.1} µs, p99.9 {:.1} µs, max {:.1} µs; {} of {} blocks over the deadline; CPU load {:.1} %",
-        r.p50_us, r.p99_us, r.p999_us, r.max_us, r.misses, r.blocks, r.cpu_load_percent
+        r.stats.p50_us,
+        r.stats.p99_us,
+        r.stats.p999_us,
+        r.stats.max_us,
+        r.stats.misses,
+        r.stats.blocks,
+        r.stats.cpu_load_percent
     );
     println!(
         "real-time priority: {}; threads pinned: {}; {} instrument swaps, {} note/glide commands, {} meter records; {} voice faults",
@@ -315,20 +309,24 @@ impl Pacer {
 }
 
 /// Block-time statistics of a run.
-pub(crate) struct BlockStats {
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct BlockStats {
     /// Block period (µs).
-    pub(crate) deadline_us: f64,
-    /// Percentiles and maximum (µs).
-    pub(crate) p50_us: f64,
-    pub(crate) p99_us: f64,
-    pub(crate) p999_us: f64,
-    pub(crate) max_us: f64,
-    /// Blocks over the deadline.
-    pub(crate) misses: u64,
+    pub deadline_us: f64,
+    /// Median block processing time (µs).
+    pub p50_us: f64,
+    /// 99th percentile (µs).
+    pub p99_us: f64,
+    /// 99.9th percentile (µs).
+    pub p999_us: f64,
+    /// Longest block (µs).
+    pub max_us: f64,
+    /// Blocks whose processing took longer than the deadline.
+    pub misses: u64,
     /// Blocks measured.
-    pub(crate) blocks: u64,
-    /// Mean block time as a percentage of the period.
-    pub(crate) cpu_load_percent: f64,
+    pub blocks: u64,
+    /// Mean processing time as a percentage of the block period (one core).
+    pub cpu_load_percent: f64,
 }
 
 impl BlockStats {
@@ -595,16 +593,9 @@ fn measure(config: &VoiceConfig, options: &RunOptions) -> Result<Report, CliErro
         block,
         voices,
         model: config.model.name(),
-        deadline_us: stats.deadline_us,
-        p50_us: stats.p50_us,
-        p99_us: stats.p99_us,
-        p999_us: stats.p999_us,
-        max_us: stats.max_us,
-        misses: stats.misses,
-        blocks: stats.blocks,
+        stats,
         realtime_priority: realtime,
         max_voices: None,
-        cpu_load_percent: stats.cpu_load_percent,
         pinned: pinned && control_pinned,
         swaps: shared.swaps.load(Ordering::Relaxed),
         commands: shared.commands.load(Ordering::Relaxed),
@@ -618,7 +609,7 @@ fn measure(config: &VoiceConfig, options: &RunOptions) -> Result<Report, CliErro
 
 /// Whether a run meets the real-time criterion: p99.9 under half the deadline, no misses.
 fn passes(r: &Report) -> bool {
-    r.p999_us < 0.5 * r.deadline_us && r.misses == 0
+    r.stats.p999_us < 0.5 * r.stats.deadline_us && r.stats.misses == 0
 }
 
 /// Doubles the voice count until the criterion fails, then bisects.
@@ -635,10 +626,10 @@ fn find_max(config: &VoiceConfig, options: RunOptions, quiet: bool) -> Result<Re
         if !quiet {
             eprintln!(
                 "  {n:4} voices: p50 {:.1} µs, p99.9 {:.1} µs, max {:.1} µs, {} misses -> {}",
-                r.p50_us,
-                r.p999_us,
-                r.max_us,
-                r.misses,
+                r.stats.p50_us,
+                r.stats.p999_us,
+                r.stats.max_us,
+                r.stats.misses,
                 if passes(&r) { "pass" } else { "fail" }
             );
         }
