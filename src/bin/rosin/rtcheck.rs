@@ -137,11 +137,37 @@ enum Command {
     Swap(Vec<Voice>),
 }
 
-/// What the audio thread reports after each block.
+/// What the audio thread reports after each block (both paths).
 #[derive(Clone, Copy)]
-struct Meter {
-    peak: f32,
-    nanos: u32,
+pub(crate) struct Meter {
+    /// Largest output magnitude of the block.
+    pub(crate) peak: f32,
+}
+
+/// The real-time section of one block, as both audio loops (engine and plugin) measure it:
+/// timed, and inside RealtimeSanitizer's real-time context with the `rtsan` feature.
+pub(crate) struct BlockClock(Instant);
+
+impl BlockClock {
+    /// Starts the clock and enters the real-time context.
+    pub(crate) fn start() -> Self {
+        let t0 = Instant::now();
+        #[cfg(feature = "rtsan")]
+        rtsan_standalone::realtime_enter();
+        Self(t0)
+    }
+
+    /// Ends the block: makes the RTSan self-test's deliberate allocation if `self_test`, leaves
+    /// the real-time context and returns the block's time (ns).
+    pub(crate) fn stop(self, self_test: bool) -> u32 {
+        if self_test {
+            // A deliberate violation: RealtimeSanitizer must abort here.
+            std::hint::black_box(Vec::<u8>::with_capacity(64));
+        }
+        #[cfg(feature = "rtsan")]
+        rtsan_standalone::realtime_exit();
+        self.0.elapsed().as_nanos().min(u32::MAX as u128) as u32
+    }
 }
 
 /// Player controls shared through atomics.
@@ -430,9 +456,7 @@ fn measure(config: &VoiceConfig, options: &RunOptions) -> Result<Report, CliErro
             let start = Instant::now();
             let mut pacer = Pacer::new(period, spin);
             for slot in nanos.iter_mut() {
-                let t0 = Instant::now();
-                #[cfg(feature = "rtsan")]
-                rtsan_standalone::realtime_enter();
+                let clock = BlockClock::start();
                 while let Ok(cmd) = cmd_rx.pop() {
                     match cmd {
                         Command::Note {
@@ -472,15 +496,8 @@ fn measure(config: &VoiceConfig, options: &RunOptions) -> Result<Report, CliErro
                     }
                 }
                 let peak = mix.iter().fold(0.0f32, |p, x| p.max(x.abs()));
-                if self_test {
-                    // A deliberate violation: RealtimeSanitizer must abort here.
-                    std::hint::black_box(Vec::<u8>::with_capacity(64));
-                }
-                #[cfg(feature = "rtsan")]
-                rtsan_standalone::realtime_exit();
-                let dt = t0.elapsed().as_nanos().min(u32::MAX as u128) as u32;
-                *slot = dt;
-                let _ = meter_tx.push(Meter { peak, nanos: dt });
+                *slot = clock.stop(self_test);
+                let _ = meter_tx.push(Meter { peak });
                 pacer.wait();
             }
             s.stop.store(true, Ordering::Release);
@@ -568,7 +585,6 @@ fn measure(config: &VoiceConfig, options: &RunOptions) -> Result<Report, CliErro
         while let Ok(m) = meter_rx.pop() {
             meters += 1;
             loudest = loudest.max(m.peak);
-            let _ = m.nanos;
         }
         std::thread::sleep(period);
     }

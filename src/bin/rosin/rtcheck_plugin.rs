@@ -41,7 +41,9 @@
 //! loaded with `dlopen` into the sanitized executable, whose interceptors (`malloc`,
 //! `pthread_mutex_lock`, ...) are exported, so the plugin's calls bind to them too.
 
-use crate::rtcheck::{become_audio_thread, BlockStats, Pacer, Report, RunOptions};
+use crate::rtcheck::{
+    become_audio_thread, BlockClock, BlockStats, Meter, Pacer, Report, RunOptions,
+};
 use crate::CliError;
 use atomic_float::AtomicF64;
 use clack_extensions::params::{ParamInfoBuffer, PluginParams};
@@ -272,15 +274,6 @@ struct Shared {
     swaps: AtomicU64,
     /// Note and tuning commands queued.
     commands: AtomicU64,
-}
-
-/// What the audio thread reports after each block.
-#[derive(Clone, Copy)]
-struct Meter {
-    /// Largest output magnitude of the block.
-    peak: f32,
-    /// Its processing time (ns).
-    nanos: u32,
 }
 
 /// What the audio thread hands back at the end.
@@ -686,7 +679,6 @@ fn run_instance(
         while let Ok(m) = meter_rx.pop() {
             meters += 1;
             loudest = loudest.max(m.peak);
-            let _ = m.nanos;
         }
         std::thread::sleep(period);
     }
@@ -806,9 +798,7 @@ impl AudioThread {
         let mut steady_time = 0u64;
         let mut pacer = Pacer::new(period, spin);
         for slot in nanos.iter_mut() {
-            let t0 = Instant::now();
-            #[cfg(feature = "rtsan")]
-            rtsan_standalone::realtime_enter();
+            let clock = BlockClock::start();
             events.clear();
             out_events.clear();
             for (id, v) in [
@@ -875,15 +865,8 @@ impl AudioThread {
                 peak = peak.max(a);
             }
             faults += u64::from(bad);
-            if self_test {
-                // A deliberate violation: RealtimeSanitizer must abort here.
-                std::hint::black_box(Vec::<u8>::with_capacity(64));
-            }
-            #[cfg(feature = "rtsan")]
-            rtsan_standalone::realtime_exit();
-            let dt = t0.elapsed().as_nanos().min(u32::MAX as u128) as u32;
-            *slot = dt;
-            let _ = meter_tx.push(Meter { peak, nanos: dt });
+            *slot = clock.stop(self_test);
+            let _ = meter_tx.push(Meter { peak });
             pacer.wait();
         }
         s.stop.store(true, Ordering::Release);
