@@ -237,6 +237,46 @@ const SYMBOL: i32 = 5;
 type Area<'a> = DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>;
 
 /// Draws the paper's symbol for `regime` centred on pixel `(x, y)` of `area`: square Helmholtz,
+
+/// The figures' name for `model`.
+fn model_label(model: FrictionModel) -> &'static str {
+    match model {
+        FrictionModel::Thermal => "thermal",
+        FrictionModel::Curve => "friction-curve",
+    }
+}
+
+/// A β–force chart on `root`, titled, with log axes padded around the grid and the mesh drawn:
+/// what both figures draw on. `margin_right` leaves room for a legend.
+fn beta_force_chart<'a, 'b>(
+    root: &'a DrawingArea<BitMapBackend<'b>, plotters::coord::Shift>,
+    title: &str,
+    betas: &[f64],
+    forces: &[f64],
+    margin_right: u32,
+    path: &Path,
+) -> Result<ChartContext<'a, BitMapBackend<'b>, Cartesian2d<LogCoord<f64>, LogCoord<f64>>>, CliError>
+{
+    let e = plot_err(path);
+    let (xr, yr) = axis_ranges(betas, forces);
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, (FONT, 20))
+        .margin(16)
+        .margin_right(margin_right)
+        .x_label_area_size(60)
+        .y_label_area_size(64)
+        .build_cartesian_2d(xr.log_scale(), yr.log_scale())
+        .map_err(&e)?;
+    chart
+        .configure_mesh()
+        .x_desc("bow position β")
+        .y_desc("bow force (N)")
+        .x_label_formatter(&|x| format!("{x:.2}"))
+        .y_label_formatter(&|y| format!("{y:.2}"))
+        .draw()
+        .map_err(&e)?;
+    Ok(chart)
+}
 /// x multiple slip, dot decaying, + raucous, triangle ALF, star higher type.
 fn draw_symbol(
     area: &Area<'_>,
@@ -327,31 +367,12 @@ fn draw_diagram(
 ) -> Result<(), CliError> {
     let title = format!(
         "Schelleng diagram, {} model (v = {velocity} m/s, from rest)",
-        if model == FrictionModel::Thermal {
-            "thermal"
-        } else {
-            "friction-curve"
-        }
+        model_label(model)
     );
     png(path, (1100, 780), |root| {
         let e = plot_err(path);
         let (xr, yr) = axis_ranges(betas, forces);
-        let mut chart = ChartBuilder::on(root)
-            .caption(&title, (FONT, 20))
-            .margin(16)
-            .margin_right(230)
-            .x_label_area_size(60)
-            .y_label_area_size(64)
-            .build_cartesian_2d(xr.clone().log_scale(), yr.clone().log_scale())
-            .map_err(&e)?;
-        chart
-            .configure_mesh()
-            .x_desc("bow position β")
-            .y_desc("bow force (N)")
-            .x_label_formatter(&|x| format!("{x:.2}"))
-            .y_label_formatter(&|y| format!("{y:.2}"))
-            .draw()
-            .map_err(&e)?;
+        let mut chart = beta_force_chart(root, &title, betas, forces, 230, path)?;
         // Schelleng's limits have slopes −1 (maximum force) and −2 (minimum force). As in the
         // paper only the slopes mean anything: each guide passes through the geometric centre of
         // the located edge points (or, with no edge located, Schelleng's formulas of physics.md
@@ -477,14 +498,7 @@ fn draw_transients(
     forces: &[f64],
     cells: &[Cell],
 ) -> Result<(), CliError> {
-    let title = format!(
-        "Transient length (periods), {} model",
-        if model == FrictionModel::Thermal {
-            "thermal"
-        } else {
-            "friction-curve"
-        }
-    );
+    let title = format!("Transient length (periods), {} model", model_label(model));
     let max = cells
         .iter()
         .filter_map(|c| c.classification.transient_periods)
@@ -492,22 +506,7 @@ fn draw_transients(
         .ceil();
     png(path, (900, 790), |root| {
         let e = plot_err(path);
-        let (xr, yr) = axis_ranges(betas, forces);
-        let mut chart = ChartBuilder::on(root)
-            .caption(&title, (FONT, 20))
-            .margin(16)
-            .x_label_area_size(60)
-            .y_label_area_size(64)
-            .build_cartesian_2d(xr.log_scale(), yr.log_scale())
-            .map_err(&e)?;
-        chart
-            .configure_mesh()
-            .x_desc("bow position β")
-            .y_desc("bow force (N)")
-            .x_label_formatter(&|x| format!("{x:.2}"))
-            .y_label_formatter(&|y| format!("{y:.2}"))
-            .draw()
-            .map_err(&e)?;
+        let mut chart = beta_force_chart(root, &title, betas, forces, 16, path)?;
         chart
             .draw_series(cells.iter().filter_map(|c| {
                 let t = c.classification.transient_periods?;
