@@ -237,46 +237,6 @@ const SYMBOL: i32 = 5;
 type Area<'a> = DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>;
 
 /// Draws the paper's symbol for `regime` centred on pixel `(x, y)` of `area`: square Helmholtz,
-
-/// The figures' name for `model`.
-fn model_label(model: FrictionModel) -> &'static str {
-    match model {
-        FrictionModel::Thermal => "thermal",
-        FrictionModel::Curve => "friction-curve",
-    }
-}
-
-/// A β–force chart on `root`, titled, with log axes padded around the grid and the mesh drawn:
-/// what both figures draw on. `margin_right` leaves room for a legend.
-fn beta_force_chart<'a, 'b>(
-    root: &'a DrawingArea<BitMapBackend<'b>, plotters::coord::Shift>,
-    title: &str,
-    betas: &[f64],
-    forces: &[f64],
-    margin_right: u32,
-    path: &Path,
-) -> Result<ChartContext<'a, BitMapBackend<'b>, Cartesian2d<LogCoord<f64>, LogCoord<f64>>>, CliError>
-{
-    let e = plot_err(path);
-    let (xr, yr) = axis_ranges(betas, forces);
-    let mut chart = ChartBuilder::on(root)
-        .caption(title, (FONT, 20))
-        .margin(16)
-        .margin_right(margin_right)
-        .x_label_area_size(60)
-        .y_label_area_size(64)
-        .build_cartesian_2d(xr.log_scale(), yr.log_scale())
-        .map_err(&e)?;
-    chart
-        .configure_mesh()
-        .x_desc("bow position β")
-        .y_desc("bow force (N)")
-        .x_label_formatter(&|x| format!("{x:.2}"))
-        .y_label_formatter(&|y| format!("{y:.2}"))
-        .draw()
-        .map_err(&e)?;
-    Ok(chart)
-}
 /// x multiple slip, dot decaying, + raucous, triangle ALF, star higher type.
 fn draw_symbol(
     area: &Area<'_>,
@@ -352,6 +312,49 @@ fn axis_ranges(betas: &[f64], forces: &[f64]) -> (std::ops::Range<f64>, std::ops
         pad(betas[0], betas[betas.len() - 1], betas.len()),
         pad(forces[0], forces[forces.len() - 1], forces.len()),
     )
+}
+
+/// The figures' name for `model`.
+fn model_label(model: FrictionModel) -> &'static str {
+    match model {
+        FrictionModel::Thermal => "thermal",
+        FrictionModel::Curve => "friction-curve",
+    }
+}
+
+/// The chart of both figures: β and force on log axes.
+type BetaForceChart<'a, 'b> =
+    ChartContext<'a, BitMapBackend<'b>, Cartesian2d<LogCoord<f64>, LogCoord<f64>>>;
+
+/// A β–force chart on `root`, titled, with log axes padded around the grid and the mesh drawn:
+/// what both figures draw on. `margin_right` leaves room for a legend.
+fn beta_force_chart<'a, 'b>(
+    root: &'a Area<'b>,
+    title: &str,
+    betas: &[f64],
+    forces: &[f64],
+    margin_right: u32,
+    path: &Path,
+) -> Result<BetaForceChart<'a, 'b>, CliError> {
+    let e = plot_err(path);
+    let (xr, yr) = axis_ranges(betas, forces);
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, (FONT, 20))
+        .margin(16)
+        .margin_right(margin_right)
+        .x_label_area_size(60)
+        .y_label_area_size(64)
+        .build_cartesian_2d(xr.log_scale(), yr.log_scale())
+        .map_err(&e)?;
+    chart
+        .configure_mesh()
+        .x_desc("bow position β")
+        .y_desc("bow force (N)")
+        .x_label_formatter(&|x| format!("{x:.2}"))
+        .y_label_formatter(&|y| format!("{y:.2}"))
+        .draw()
+        .map_err(&e)?;
+    Ok(chart)
 }
 
 #[allow(clippy::too_many_arguments)]
