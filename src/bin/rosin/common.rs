@@ -99,3 +99,38 @@ pub fn parse_range(name: &str, text: &str) -> Result<(f64, f64), CliError> {
     }
     Ok((lo, hi))
 }
+
+/// Options shared by the figure subcommands (`waveforms`, `schelleng`).
+#[derive(clap::Args, Debug)]
+pub struct FigureArgs {
+    /// Internal simulation rate (Hz); default: each model's default quality.
+    #[arg(long)]
+    pub rate: Option<f64>,
+    /// Instrument preset (name in the presets directory, or a path).
+    #[arg(long, default_value = "cello-d")]
+    pub preset: String,
+    /// Output directory (created if needed).
+    #[arg(long, default_value = "out")]
+    pub out_dir: PathBuf,
+}
+
+impl FigureArgs {
+    /// `--rate`, checked, if given.
+    pub fn rate_override(&self) -> Result<Option<f64>, CliError> {
+        self.rate
+            .map(|r| check_option("--rate", r, 8_000.0, 1_600_000.0))
+            .transpose()
+    }
+
+    /// The internal rate for `model`: `--rate`, else the model's default quality's.
+    pub fn rate_hz(&self, model: FrictionModel) -> Result<f64, CliError> {
+        Ok(self
+            .rate_override()?
+            .unwrap_or(rosin::Quality::default_for(model).target_rate_hz()))
+    }
+
+    /// The preset, from the presets directory or a path.
+    pub fn load_preset(&self) -> Result<Preset, CliError> {
+        load_preset(&self.preset, &default_preset_dir())
+    }
+}

@@ -2,7 +2,7 @@
 //! from rest at constant bow velocity, classified from the solver's stick/slip record
 //! ([`rosin::classify`]), with the transient length of every Helmholtz run.
 
-use crate::common::{check_option, default_preset_dir, load_preset, parse_range, ModelChoice};
+use crate::common::{check_option, parse_range, FigureArgs, ModelChoice};
 use crate::output::{ensure_dir, write_atomic};
 use crate::plot::{plot_err, png, FONT};
 use crate::CliError;
@@ -11,10 +11,10 @@ use plotters::prelude::*;
 use rayon::prelude::*;
 use rosin::classify::Regime;
 use rosin::research::{self, log_space, summarise_grid, Cell, GridSummary, RunSpec};
-use rosin::{FrictionModel, Quality, VoiceConfig};
+use rosin::{FrictionModel, VoiceConfig};
 use std::collections::BTreeMap;
 use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::Instant;
 
 /// Arguments of `rosin schelleng`.
@@ -48,15 +48,8 @@ pub struct Args {
     /// Worker threads (default: all cores).
     #[arg(long)]
     jobs: Option<usize>,
-    /// Internal simulation rate (Hz); default: each model's default quality.
-    #[arg(long)]
-    rate: Option<f64>,
-    /// Instrument preset (name in the presets directory, or a path).
-    #[arg(long, default_value = "cello-d")]
-    preset: String,
-    /// Output directory (created if needed).
-    #[arg(long, default_value = "out")]
-    out_dir: PathBuf,
+    #[command(flatten)]
+    figure: FigureArgs,
 }
 
 /// Runs the subcommand.
@@ -89,12 +82,11 @@ pub fn run(args: Args) -> Result<(), CliError> {
             "--betas and --forces must be at least 1 (and the grid at most 10^6 runs)",
         ));
     }
-    let rate_override = args
-        .rate
-        .map(|r| check_option("--rate", r, 8_000.0, 1_600_000.0))
-        .transpose()?;
-    let preset = load_preset(&args.preset, &default_preset_dir())?;
-    ensure_dir(&args.out_dir)?;
+    // Checked before anything is written.
+    args.figure.rate_override()?;
+    let preset = args.figure.load_preset()?;
+    let out_dir = &args.figure.out_dir;
+    ensure_dir(out_dir)?;
     let config = preset.voice_config();
     let betas = log_space(b_lo, b_hi, args.betas);
     let forces = log_space(f_lo, f_hi, args.forces);
@@ -102,7 +94,7 @@ pub fn run(args: Args) -> Result<(), CliError> {
 
     let mut tasks = Vec::with_capacity(models.len() * betas.len() * forces.len());
     for &model in &models {
-        let rate_hz = rate_override.unwrap_or(Quality::default_for(model).target_rate_hz());
+        let rate_hz = args.figure.rate_hz(model)?;
         for &beta in &betas {
             for &force_n in &forces {
                 tasks.push(RunSpec {
@@ -165,10 +157,10 @@ pub fn run(args: Args) -> Result<(), CliError> {
             .map(|(_, c)| *c)
             .collect();
         let name = model.name();
-        write_csv(&args.out_dir.join(format!("schelleng-{name}.csv")), &cells)?;
+        write_csv(&out_dir.join(format!("schelleng-{name}.csv")), &cells)?;
         let summary = summarise_grid(&betas, &forces, &cells);
         draw_diagram(
-            &args.out_dir.join(format!("schelleng-{name}.png")),
+            &out_dir.join(format!("schelleng-{name}.png")),
             model,
             &betas,
             &forces,
@@ -178,7 +170,7 @@ pub fn run(args: Args) -> Result<(), CliError> {
             velocity,
         )?;
         draw_transients(
-            &args.out_dir.join(format!("transients-{name}.png")),
+            &out_dir.join(format!("transients-{name}.png")),
             model,
             &betas,
             &forces,
@@ -195,7 +187,7 @@ pub fn run(args: Args) -> Result<(), CliError> {
         );
         summaries.insert(name.to_string(), summary);
     }
-    let json_path = args.out_dir.join("summary.json");
+    let json_path = out_dir.join("summary.json");
     write_atomic(&json_path, |w| {
         serde_json::to_writer_pretty(&mut *w, &summaries)
             .map_err(|e| CliError::other(format!("{}: {e}", json_path.display())))?;
@@ -204,7 +196,7 @@ pub fn run(args: Args) -> Result<(), CliError> {
     eprintln!(
         "{} runs of {duration} s in {elapsed:.2} s on {jobs} threads -> {}",
         tasks.len(),
-        args.out_dir.display()
+        out_dir.display()
     );
     Ok(())
 }

@@ -3,15 +3,15 @@
 //! (b) the velocity wave from bow to bridge, (c) the contact temperature (thermal model) and
 //! (d) the friction coefficient against string velocity, with the steady-sliding curve dashed.
 
-use crate::common::{check_option, default_preset_dir, load_preset, ModelChoice};
+use crate::common::{check_option, FigureArgs, ModelChoice};
 use crate::output::{ensure_dir, write_atomic};
 use crate::plot::{padded_range, plot_err, png, FONT};
 use crate::CliError;
 use plotters::prelude::*;
 use rosin::research::{self, RunSpec};
-use rosin::{Frame, FrictionCurve, FrictionModel, Quality};
+use rosin::{Frame, FrictionCurve, FrictionModel};
 use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// Arguments of `rosin waveforms`.
 #[derive(clap::Args, Debug)]
@@ -32,15 +32,8 @@ pub struct Args {
     /// Run length from rest (s).
     #[arg(long, default_value_t = 0.4)]
     duration: f64,
-    /// Internal simulation rate (Hz); default: the model's default quality.
-    #[arg(long)]
-    rate: Option<f64>,
-    /// Instrument preset (name in the presets directory, or a path).
-    #[arg(long, default_value = "cello-d")]
-    preset: String,
-    /// Output directory (created if needed).
-    #[arg(long, default_value = "out")]
-    out_dir: PathBuf,
+    #[command(flatten)]
+    figure: FigureArgs,
 }
 
 /// Runs the subcommand.
@@ -54,14 +47,12 @@ pub fn run(args: Args) -> Result<(), CliError> {
     let force = check_option("--force", args.force, 0.0, rosin::controls::BOW_FORCE_MAX_N)?;
     let velocity = check_option("--velocity", args.velocity, -5.0, 5.0)?;
     let duration = check_option("--duration", args.duration, 0.05, 60.0)?;
-    let preset = load_preset(&args.preset, &default_preset_dir())?;
-    ensure_dir(&args.out_dir)?;
+    let preset = args.figure.load_preset()?;
+    let out_dir = &args.figure.out_dir;
+    ensure_dir(out_dir)?;
     let config = preset.voice_config();
     for model in args.model.models() {
-        let rate = match args.rate {
-            Some(r) => check_option("--rate", r, 8_000.0, 1_600_000.0)?,
-            None => Quality::default_for(model).target_rate_hz(),
-        };
+        let rate = args.figure.rate_hz(model)?;
         let spec = RunSpec {
             model,
             beta,
@@ -78,12 +69,12 @@ pub fn run(args: Args) -> Result<(), CliError> {
         let t0 = (out.frames.len() - keep) as f64 / rate;
         let name = model.name();
         write_csv(
-            &args.out_dir.join(format!("waveforms-{name}.csv")),
+            &out_dir.join(format!("waveforms-{name}.csv")),
             tail,
             t0,
             rate,
         )?;
-        let png_path = args.out_dir.join(format!("waveforms-{name}.png"));
+        let png_path = out_dir.join(format!("waveforms-{name}.png"));
         draw(&png_path, model, tail, t0, rate, &config.curve, &spec)?;
         let heat = if model == FrictionModel::Thermal {
             describe(tail)
