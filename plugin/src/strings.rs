@@ -127,10 +127,10 @@ pub fn build_strings(key: &BuildKey) -> Result<Strings, ConfigError> {
 
 /// Builds the pool of [`MAX_VOICES`] voices for `key`. Allocates.
 pub fn build_pool(key: &BuildKey) -> Result<VoicePool, ConfigError> {
-    let strings = build_strings(key)?;
-    let mut pool = VoicePool::new(strings.voices, key.sample_rate_hz);
-    pool.set_model(voice_config(key)?.model);
-    Ok(pool)
+    Ok(VoicePool::new(
+        build_strings(key)?.voices,
+        key.sample_rate_hz,
+    ))
 }
 
 #[cfg(test)]

@@ -33,15 +33,19 @@ pub struct VoicePool {
 }
 
 impl VoicePool {
-    /// A pool of the given voices (normally [`MAX_VOICES`]) at `sample_rate_hz`. Allocates.
+    /// A pool of the given voices (normally [`MAX_VOICES`]) at `sample_rate_hz`, with their
+    /// friction law. Allocates.
     pub fn new(voices: Vec<Voice>, sample_rate_hz: f64) -> Self {
+        let model = voices
+            .first()
+            .map_or(FrictionModel::Thermal, |v| v.string().model());
         Self {
             slots: voices.into_iter().map(Slot::new).collect(),
             next_age: 0,
             mono: None,
             stack: NoteStack::new(),
             sample_rate_hz,
-            model: FrictionModel::Thermal,
+            model,
         }
     }
 
@@ -412,14 +416,6 @@ impl VoicePool {
                 let controls = slot.controls(s, channels);
                 slot.voice.set_controls(&controls);
             }
-        }
-    }
-
-    /// Sets the friction law of every voice (no allocation).
-    pub fn set_model(&mut self, model: FrictionModel) {
-        self.model = model;
-        for slot in &mut self.slots {
-            slot.voice.set_model(model);
         }
     }
 
