@@ -143,12 +143,6 @@ fn run(
         while let Ok(old) = returned.pop() {
             drop(old);
         }
-        if let Some(strings) = waiting.take() {
-            waiting = incoming
-                .push(strings)
-                .err()
-                .map(|rtrb::PushError::Full(s)| s);
-        }
         let rate = shared.sample_rate_hz.load(Ordering::Acquire);
         if waiting.is_none() && rate > 0.0 {
             let key = BuildKey::from_params(params, rate);
@@ -158,12 +152,7 @@ fn run(
             if settled && newest != Some(key) {
                 // A key the engine refuses (it cannot happen with the parameters' ranges) is
                 // remembered as built, so that it is not retried every poll.
-                if let Ok(strings) = build_strings(&key) {
-                    waiting = incoming
-                        .push(strings)
-                        .err()
-                        .map(|rtrb::PushError::Full(s)| s);
-                }
+                waiting = build_strings(&key).ok();
                 // Unless `activate` built strings meanwhile (then these are for an old rate
                 // and the audio thread hands them back).
                 let mut guard = lock(&shared.newest);
@@ -171,6 +160,12 @@ fn run(
                     *guard = Some(key);
                 }
             }
+        }
+        if let Some(strings) = waiting.take() {
+            waiting = incoming
+                .push(strings)
+                .err()
+                .map(|rtrb::PushError::Full(s)| s);
         }
         std::thread::park_timeout(POLL_INTERVAL);
     }

@@ -264,8 +264,10 @@ impl Plugin for Rosin {
             if update {
                 rt.advance(&params, &mut |n| send_ended(context, timing, n));
                 let swapped = self.handover.as_mut().is_some_and(|ends| rt.exchange(ends));
-                let latency = rt.pool.latency_samples().round() as u32;
-                if swapped && latency != self.latency_samples && !self.restart_requested {
+                if swapped
+                    && rt.pool.latency_samples().round() as u32 != self.latency_samples
+                    && !self.restart_requested
+                {
                     // Reported on the restart's activation (the strings are kept).
                     self.restart_requested = true;
                     context.request_restart();
