@@ -176,7 +176,7 @@ impl Plugin for Rosin {
     const INPUT_EVENT_CAPACITY: usize = 16384;
     const SAMPLE_ACCURATE_AUTOMATION: bool = true;
 
-    type Editor = nice_plug_egui::EguiEditor<editor::App>;
+    type Editor = editor::RosinEditor;
     type SysExMessage = ();
     type BackgroundTask = ();
 

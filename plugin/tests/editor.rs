@@ -9,6 +9,8 @@
 //! which the test starts on a free display and stops. The editor draws with OpenGL: Mesa's
 //! software GL (`libgl1-mesa-dri`) under Xvfb.
 
+#[cfg(not(debug_assertions))]
+mod counting;
 mod host;
 mod xvfb;
 
@@ -106,55 +108,11 @@ fn close(s: &mut Session, parent: &Parent) {
     play_until(s, "the editor window goes", || parent.children() == 0);
 }
 
-#[cfg(not(debug_assertions))]
-mod counting {
-    use std::alloc::{GlobalAlloc, Layout, System};
-    use std::sync::atomic::{AtomicUsize, Ordering};
-
-    /// Counts the bytes allocated and not yet freed (as `tests/memory.rs`).
-    pub struct Counting;
-    /// Bytes allocated and not freed.
-    pub static LIVE: AtomicUsize = AtomicUsize::new(0);
-
-    // SAFETY: forwards to the system allocator; the counter is only a statistic.
-    unsafe impl GlobalAlloc for Counting {
-        unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-            let p = unsafe { System.alloc(layout) };
-            if !p.is_null() {
-                LIVE.fetch_add(layout.size(), Ordering::Relaxed);
-            }
-            p
-        }
-        unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-            let p = unsafe { System.alloc_zeroed(layout) };
-            if !p.is_null() {
-                LIVE.fetch_add(layout.size(), Ordering::Relaxed);
-            }
-            p
-        }
-        unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-            unsafe { System.dealloc(ptr, layout) };
-            LIVE.fetch_sub(layout.size(), Ordering::Relaxed);
-        }
-        unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-            let p = unsafe { System.realloc(ptr, layout, new_size) };
-            if !p.is_null() {
-                LIVE.fetch_sub(layout.size(), Ordering::Relaxed);
-                LIVE.fetch_add(new_size, Ordering::Relaxed);
-            }
-            p
-        }
-    }
-
-    #[global_allocator]
-    static ALLOCATOR: Counting = Counting;
-}
-
 /// Bytes on the heap now (release builds; debug builds count nothing: nice-plug's allocation
 /// guard is the global allocator there).
 fn live_heap() -> usize {
     #[cfg(not(debug_assertions))]
-    return counting::LIVE.load(std::sync::atomic::Ordering::SeqCst);
+    return counting::live();
     #[cfg(debug_assertions)]
     return 0;
 }
@@ -187,6 +145,64 @@ fn the_editor_opens_resizes_and_closes_ten_times_while_playing() {
             CYCLES - 1
         );
     }
+}
+
+/// How long the editor takes to open (a measurement, printed; asserted only to happen within
+/// [`WAIT`]): from `gui.create` through `set_parent` and `show` to its window being mapped in
+/// the parent, and to its first picture with both live traces on screen (polled with `xwd`,
+/// whose own run of some tens of milliseconds bounds the resolution). Five openings; the first
+/// includes loading Mesa's software GL.
+#[test]
+fn how_long_the_editor_takes_to_open() {
+    let (_turn, display) = turn();
+    let parent = Parent::new(1600, 1200);
+    let mut s = Session::new(48_000.0, 512);
+    s.render(512, 512, &[(0, Ev::On(1, 0, 50, 0.8))]);
+    let xwd = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("editor-open.xwd");
+    let config = GuiConfiguration {
+        api_type: GuiApiType::X11,
+        is_floating: false,
+    };
+    let mut report = Vec::new();
+    for _ in 0..5 {
+        let gui = gui(&s);
+        let handle = s.instance.plugin_handle();
+        let start = Instant::now();
+        gui.create(&handle, config).expect("the editor is created");
+        // SAFETY: the parent window outlives the editor (destroyed below).
+        unsafe { gui.set_parent(&handle, Window::from_x11_handle(parent.window)) }.expect("embeds");
+        gui.show(&handle).expect("the editor shows");
+        let calls = start.elapsed();
+        play_until(&mut s, "the editor window appears", || {
+            parent.children() > 0
+        });
+        let mapped = start.elapsed();
+        let id = parent.child().expect("the editor's window").to_string();
+        loop {
+            s.render(512, 512, &[]);
+            if let Some(image) = xvfb::screenshot(&display, ["-id", &id], &xwd) {
+                if xvfb::TRACES
+                    .iter()
+                    .all(|&c| xvfb::count_near(&image, c, 16) > 100)
+                {
+                    break;
+                }
+            }
+            assert!(start.elapsed() < WAIT, "no live traces within {WAIT:?}");
+        }
+        let drawn = start.elapsed();
+        eprintln!(
+            "editor opening: create + set_parent + show {calls:?}, window mapped {mapped:?}, \
+             live traces on screen {drawn:?}"
+        );
+        report.push(drawn);
+        close(&mut s, &parent);
+    }
+    report.sort();
+    eprintln!(
+        "editor opening to live traces, five openings: median {:?}, slowest {:?}",
+        report[2], report[4]
+    );
 }
 
 /// CPU time (user + system, s) of each thread of this process, by thread name, from
@@ -240,10 +256,18 @@ fn cpu_between(
     (map, others)
 }
 
+/// Asks for SCHED_FIFO priority 80 for the calling thread; whether it was granted.
+fn realtime_priority() -> bool {
+    let param = libc::sched_param { sched_priority: 80 };
+    // SAFETY: plain system call on the calling thread (pid 0) with a valid parameter.
+    unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) == 0 }
+}
+
 /// The editor's cost, as `clap_host.rs`'s `cpu_cost_of_sixteen_voices` measures the plugin's:
 /// 16 voices at 48 kHz, normal quality, 256-sample blocks, here paced in real time as a host's
 /// audio thread is (4 s of audio a mode), with the editor closed, open and shown, open but
-/// hidden (the audio thread records and publishes, nothing is drawn), and closed again. Prints
+/// hidden (the audio thread stops recording, nothing is published or drawn, the map worker
+/// pauses), and closed again. Prints
 /// the audio thread's load (process time over audio time, p50/p99/max block), the Schelleng map
 /// worker's and the other threads' CPU (the drawing: egui, Mesa's software GL). A benchmark:
 /// nothing is asserted but that the audio stays finite.
@@ -258,7 +282,17 @@ fn cpu_cost_with_the_editor_closed_and_open() {
         .map(|i| (0, Ev::On(100 + i, 0, 36 + 2 * i as i16, 0.8)))
         .collect();
     s.render(block, block, &notes);
-    // This thread plays the host's audio thread.
+    // This thread plays the host's audio thread, at real-time priority where allowed (as a
+    // host's audio thread runs: JACK's default is SCHED_FIFO 70-ish; 80 here).
+    let realtime = realtime_priority();
+    eprintln!(
+        "audio thread: {}",
+        if realtime {
+            "SCHED_FIFO 80"
+        } else {
+            "normal priority (SCHED_FIFO not permitted here)"
+        }
+    );
     let audio_tid = std::fs::read_link("/proc/thread-self")
         .ok()
         .and_then(|p| p.file_name().and_then(|n| n.to_str()?.parse().ok()))

@@ -9,54 +9,12 @@
 //! `process`, and a binary has one.
 #![cfg(not(debug_assertions))]
 
+mod counting;
 mod host;
 
+use counting::{live, peak, reset_peak};
 use host::{Ev, Session};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
-
-/// Counts the bytes allocated and not yet freed, and their peak.
-struct Counting;
-
-static LIVE: AtomicUsize = AtomicUsize::new(0);
-static PEAK: AtomicUsize = AtomicUsize::new(0);
-
-// SAFETY: forwards to the system allocator; the counters are only statistics.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        let p = unsafe { System.alloc(layout) };
-        if !p.is_null() {
-            let live = LIVE.fetch_add(layout.size(), Ordering::Relaxed) + layout.size();
-            PEAK.fetch_max(live, Ordering::Relaxed);
-        }
-        p
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        let p = unsafe { System.alloc_zeroed(layout) };
-        if !p.is_null() {
-            let live = LIVE.fetch_add(layout.size(), Ordering::Relaxed) + layout.size();
-            PEAK.fetch_max(live, Ordering::Relaxed);
-        }
-        p
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) };
-        LIVE.fetch_sub(layout.size(), Ordering::Relaxed);
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        let p = unsafe { System.realloc(ptr, layout, new_size) };
-        if !p.is_null() {
-            LIVE.fetch_sub(layout.size(), Ordering::Relaxed);
-            let live = LIVE.fetch_add(new_size, Ordering::Relaxed) + new_size;
-            PEAK.fetch_max(live, Ordering::Relaxed);
-        }
-        p
-    }
-}
-
-#[global_allocator]
-static ALLOCATOR: Counting = Counting;
 
 /// The counters are global: one test at a time.
 static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
@@ -76,7 +34,7 @@ fn sixteen_notes() -> Vec<(usize, Ev)> {
 /// An instance activated at `rate` with quality `quality` ("Draft", "Normal", "High"), playing
 /// 16 notes; returns it and the bytes it holds.
 fn playing(rate: f64, quality: &str) -> (Session, usize) {
-    let before = LIVE.load(Ordering::SeqCst);
+    let before = live();
     let mut s = Session::new(rate, 512);
     let q = s.param("Quality");
     let value = s.text_to_value(q.id, quality).expect("a quality");
@@ -84,7 +42,7 @@ fn playing(rate: f64, quality: &str) -> (Session, usize) {
     // The re-activation builds the strings of that quality at once.
     s.activate(rate, 512);
     s.render(4096, 512, &sixteen_notes());
-    let held = LIVE.load(Ordering::SeqCst) - before;
+    let held = live() - before;
     (s, held)
 }
 
@@ -116,8 +74,8 @@ fn a_hand_over_stays_under_32_mib_at_its_peak() {
     let rate = 48_000.0;
     let (mut s, held) = playing(rate, "High");
     let instrument = s.param("Instrument");
-    PEAK.store(LIVE.load(Ordering::SeqCst), Ordering::SeqCst);
-    let base = LIVE.load(Ordering::SeqCst) - held;
+    reset_peak();
+    let base = live() - held;
     // Change the instrument and play on until the output shows the fade (an exact zero).
     let (out, _) = s.render(512, 512, &[(0, Ev::Param(instrument.id, 1.0))]);
     let mut swapped = out.contains(&0.0);
@@ -132,13 +90,13 @@ fn a_hand_over_stays_under_32_mib_at_its_peak() {
     // (every 10 ms; later on a loaded machine): wait for that, bounded, playing on meanwhile.
     let freed = |live: usize| live < held + held / 4;
     let start = Instant::now();
-    let mut after = LIVE.load(Ordering::SeqCst) - base;
+    let mut after = live() - base;
     while !freed(after) && start.elapsed() < Duration::from_secs(20) {
         std::thread::sleep(Duration::from_millis(5));
         s.render(512, 512, &[]);
-        after = LIVE.load(Ordering::SeqCst) - base;
+        after = live() - base;
     }
-    let peak = PEAK.load(Ordering::SeqCst) - base;
+    let peak = peak() - base;
     eprintln!(
         "hand-over at high quality, 48 kHz: {:.2} MiB before, peak {:.2} MiB, {:.2} MiB after",
         held as f64 / MIB,

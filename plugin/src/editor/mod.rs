@@ -10,6 +10,7 @@ pub mod keys;
 pub mod play;
 pub mod plots;
 pub mod schelleng;
+pub mod shown;
 pub mod view;
 
 use crate::params::{InstrumentChoice, ModelChoice, RosinParams};
@@ -21,6 +22,7 @@ use nice_plug_egui::{
     EguiNiceSettings, Frame, NiceEguiApp, RepaintNotifier,
 };
 use rosin::friction_curve::FrictionCurve;
+use shown::{Shown, Watched};
 use std::sync::Arc;
 
 /// The window's first size (logical points).
@@ -39,7 +41,11 @@ pub struct Parts {
     notes: play::NoteSender,
     state: Arc<EguiEditorState>,
     repaint: RepaintNotifier,
+    shown: Shown,
 }
+
+/// The plugin's editor: the egui editor, watched for being shown.
+pub type RosinEditor = Watched<EguiEditor<App>>;
 
 /// The audio thread's ends (the view's tap, the notes' receiver) and the editor's. Allocates;
 /// main thread (in `Rosin::default`).
@@ -48,7 +54,8 @@ pub fn parts(params: &Arc<RosinParams>) -> (view::Tap, play::NoteReceiver, Parts
     let (notes, receiver) = play::note_queue();
     let state = EguiEditorState::from_size(LogicalSize::new(DEFAULT_SIZE.0, DEFAULT_SIZE.1), 1.0);
     let repaint = RepaintNotifier::new();
-    tap.watch_editor(state.clone());
+    let shown = Shown::default();
+    tap.watch_editor(state.clone(), shown.clone());
     let notifier = repaint.clone();
     tap.on_publish(move || notifier.request_repaint());
     let parts = Parts {
@@ -57,12 +64,13 @@ pub fn parts(params: &Arc<RosinParams>) -> (view::Tap, play::NoteReceiver, Parts
         notes,
         state,
         repaint,
+        shown,
     };
     (tap, receiver, parts)
 }
 
 /// The editor of `parts`.
-pub fn create(parts: Parts) -> Option<EguiEditor<App>> {
+pub fn create(parts: Parts) -> Option<RosinEditor> {
     let settings = EguiNiceSettings::new().with_tile("Rosin").with_resize_hint(
         ResizeHint::resizable().with_min_logical_size(LogicalSize::new(MIN_SIZE.0, MIN_SIZE.1)),
     );
@@ -75,9 +83,11 @@ pub fn create(parts: Parts) -> Option<EguiEditor<App>> {
         curves: Vec::new(),
         state: parts.state.clone(),
         repaint: parts.repaint.clone(),
+        shown: parts.shown.clone(),
         worker: None,
     };
     create_egui_editor(parts.state, parts.repaint, settings, app)
+        .map(|editor| Watched::new(editor, parts.shown))
 }
 
 /// The editor's state on the GUI thread.
@@ -92,6 +102,8 @@ pub struct App {
     /// The window's state (whether it is open).
     state: Arc<EguiEditorState>,
     repaint: RepaintNotifier,
+    /// Whether the window is shown (the host may hide it and keep it).
+    shown: Shown,
     /// The Schelleng map worker, started when the window first opens.
     worker: Option<schelleng::Worker>,
 }
@@ -173,9 +185,10 @@ impl NiceEguiApp for App {
         self.context = Some(gui_ctx);
         if self.worker.is_none() {
             let state = self.state.clone();
+            let shown = self.shown.clone();
             let repaint = self.repaint.clone();
             self.worker = schelleng::Worker::spawn(
-                move || state.is_open(),
+                move || state.is_open() && shown.get(),
                 move || repaint.request_repaint(),
             );
         }

@@ -12,6 +12,7 @@
 //! or [`Viewer::set_watching`]), so that a closed editor costs the audio thread two atomic loads
 //! per block.
 
+use super::shown::Shown;
 use rosin::bow::Frame;
 use rosin::FrictionModel;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -168,7 +169,7 @@ pub struct Watched {
 pub struct Tap {
     watching: Arc<AtomicBool>,
     /// The editor whose window, while open, watches.
-    editor: Option<Arc<nice_plug_egui::EguiEditorState>>,
+    editor: Option<(Arc<nice_plug_egui::EguiEditorState>, Shown)>,
     input: triple_buffer::Input<ViewFrame>,
     ring: Box<[Sample]>,
     /// The watched voice's frames of the block being rendered.
@@ -246,15 +247,20 @@ impl Tap {
         self.notify = Some(Box::new(notify));
     }
 
-    /// Watches while `editor`'s window is open (besides [`Viewer::set_watching`]). Main thread.
-    pub fn watch_editor(&mut self, editor: Arc<nice_plug_egui::EguiEditorState>) {
-        self.editor = Some(editor);
+    /// Watches while `editor`'s window is open and `shown` (besides [`Viewer::set_watching`]).
+    /// Main thread.
+    pub fn watch_editor(&mut self, editor: Arc<nice_plug_egui::EguiEditorState>, shown: Shown) {
+        self.editor = Some((editor, shown));
     }
 
-    /// Whether an editor watches: two atomic loads.
+    /// Whether an editor watches: at most three atomic loads.
     #[inline]
     pub fn watching(&self) -> bool {
-        self.watching.load(Ordering::Relaxed) || self.editor.as_ref().is_some_and(|e| e.is_open())
+        self.watching.load(Ordering::Relaxed)
+            || self
+                .editor
+                .as_ref()
+                .is_some_and(|(e, shown)| e.is_open() && shown.get())
     }
 
     /// Forgets what was recorded (a new note is watched, or the plugin was reset).
