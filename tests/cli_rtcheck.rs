@@ -37,6 +37,9 @@ fn harness_meets_deadlines_with_live_control() {
         "blocks",
         "realtime_priority",
         "max_voices",
+        "pinned",
+        "pinning",
+        "wakeup",
     ] {
         assert!(r.get(key).is_some(), "missing {key}: {r}");
     }
@@ -61,6 +64,18 @@ fn harness_meets_deadlines_with_live_control() {
     );
     assert!(r["commands"].as_u64().unwrap() > 50);
     assert!(r["meters"].as_u64().unwrap() >= blocks * 9 / 10);
+    // The pinning is described (how, or why not), and the wake-up lateness is measured apart
+    // from the block times.
+    let pinning = r["pinning"].as_str().unwrap();
+    assert_eq!(
+        r["pinned"].as_bool().unwrap(),
+        !pinning.starts_with("no"),
+        "{r}"
+    );
+    let wakeup = &r["wakeup"];
+    assert!(wakeup["count"].as_u64().unwrap() > blocks / 2, "{r}");
+    assert!(wakeup["p50_us"].as_f64().unwrap() <= wakeup["max_us"].as_f64().unwrap());
+    assert!(r["trials_per_step"].is_null());
 }
 
 #[test]
@@ -84,6 +99,8 @@ fn find_max_reports_a_voice_count() {
     let half = r["deadline_us"].as_f64().unwrap() / 2.0;
     assert!(r["p999_us"].as_f64().unwrap() <= half, "{r}");
     assert_eq!(r["voices"], max);
+    // Each count was judged on three runs (the default), the report being the median one.
+    assert_eq!(r["trials_per_step"], 3);
     assert_eq!(r["model"], "curve");
     assert_eq!(r["block"], 128);
 }
@@ -95,6 +112,7 @@ fn bad_options_exit_2() {
         ["--voices", "0"],
         ["--sample-rate", "100"],
         ["--seconds", "nan"],
+        ["--trials", "0"],
     ] {
         let o = Command::new(env!("CARGO_BIN_EXE_rosin"))
             .arg("rt-check")

@@ -42,9 +42,14 @@ pub struct Args {
     /// Length of the run (s); with --find-max, of each trial.
     #[arg(long, default_value_t = 10.0)]
     seconds: f64,
-    /// Search for the largest voice count whose p99.9 block time stays under half the deadline.
+    /// Search for the largest voice count whose p99.9 block time stays under half the deadline
+    /// (the median over --trials runs at each count).
     #[arg(long)]
     find_max: bool,
+    /// With --find-max: runs per voice count; the median of their p99.9 block times decides, so
+    /// that one run that caught a host stall does not end the search.
+    #[arg(long, default_value_t = 3)]
+    trials: usize,
     /// Print the report as JSON.
     #[arg(long)]
     json: bool,
@@ -115,6 +120,12 @@ pub struct Report {
     pub max_voices: Option<usize>,
     /// Whether the audio and control threads were pinned to separate cores.
     pub pinned: bool,
+    /// How the threads were pinned, or why not.
+    pub pinning: String,
+    /// How late the audio thread woke for its blocks (the host's tail, not the engine's work).
+    pub wakeup: WakeStats,
+    /// With --find-max: trials per voice count, whose median p99.9 decides; else null.
+    pub trials_per_step: Option<usize>,
     /// Instrument swaps completed through the wait-free hand-over.
     pub swaps: u64,
     /// Flood blocks delivered (`--flood-every`, through the plugin only).
@@ -211,6 +222,12 @@ pub fn run(args: Args) -> Result<(), CliError> {
         )));
     }
     let seconds = check_option("--seconds", args.seconds, 0.1, 3600.0)?;
+    if args.trials == 0 || args.trials > 15 {
+        return Err(CliError::input(format!(
+            "--trials {} is outside [1, 15]",
+            args.trials
+        )));
+    }
     let swap_every_s = check_option("--swap-every", args.swap_every, 0.0, 3600.0)?;
     let flood_every_s = check_option("--flood-every", args.flood_every, 0.0, 3600.0)?;
     if flood_every_s > 0.0 && args.through_plugin.is_none() {
@@ -242,7 +259,7 @@ pub fn run(args: Args) -> Result<(), CliError> {
             ..preset.voice_config()
         };
         if args.find_max {
-            find_max(&config, options, args.json)?
+            find_max(&config, options, args.trials, args.json)?
         } else {
             measure(&config, &options)?
         }
@@ -277,16 +294,23 @@ fn print_report(r: &Report) {
         r.stats.cpu_load_percent
     );
     println!(
+        "wake-up lateness (the host's share, apart from the block times): p50 {:.1} µs, p99.9 {:.1} µs, max {:.1} µs",
+        r.wakeup.p50_us, r.wakeup.p999_us, r.wakeup.max_us
+    );
+    println!(
         "real-time priority: {}; threads pinned: {}; {} instrument swaps, {} note/glide commands, {} meter records; {} voice faults",
         if r.realtime_priority { "yes (SCHED_FIFO)" } else { "no (not permitted here; ran at normal priority)" },
-        if r.pinned { "yes" } else { "no" },
+        r.pinning,
         r.swaps,
         r.commands,
         r.meters,
         r.faults
     );
     if let Some(m) = r.max_voices {
-        println!("largest voice count with p99.9 under half the deadline: {m}");
+        println!(
+            "largest voice count with p99.9 under half the deadline (median of {} runs at each count): {m}",
+            r.trials_per_step.unwrap_or(1)
+        );
     }
     if let Some(path) = &r.through_plugin {
         let capacity = r
@@ -320,24 +344,30 @@ pub(crate) fn become_audio_thread(core: Option<core_affinity::CoreId>) -> (bool,
     (pinned, realtime)
 }
 
-/// Paces a loop at a fixed period, as an audio driver's callbacks are.
+/// Paces a loop at a fixed period, as an audio driver's callbacks are, and records how late
+/// each wake-up came (the host's share of a block's latency: the virtual CPU's or the
+/// scheduler's wake-up, not the engine's work).
 pub(crate) struct Pacer {
     next: Instant,
     period: Duration,
     spin: bool,
+    /// Lateness of each wake-up (ns), room for every block allocated up front.
+    late: Vec<u32>,
 }
 
 impl Pacer {
-    /// Starts pacing now; `spin` busy-waits instead of sleeping.
-    pub(crate) fn new(period: Duration, spin: bool) -> Self {
+    /// Starts pacing now for up to `blocks` periods; `spin` busy-waits instead of sleeping.
+    /// Allocates: call before the real-time section.
+    pub(crate) fn new(period: Duration, spin: bool, blocks: usize) -> Self {
         Self {
             next: Instant::now(),
             period,
             spin,
+            late: Vec::with_capacity(blocks),
         }
     }
 
-    /// Waits for the next period (outside the timed, real-time section).
+    /// Waits for the next period (outside the timed, real-time section). No allocation.
     pub(crate) fn wait(&mut self) {
         self.next += self.period;
         let now = Instant::now();
@@ -349,8 +379,106 @@ impl Pacer {
             } else {
                 std::thread::sleep(self.next - now);
             }
+            let late = Instant::now().saturating_duration_since(self.next);
+            if self.late.len() < self.late.capacity() {
+                self.late.push(late.as_nanos().min(u32::MAX as u128) as u32);
+            }
         } else if now - self.next > 10 * self.period {
             self.next = now; // hopelessly behind: do not try to catch up
+        }
+    }
+
+    /// The wake-up lateness statistics of the run.
+    pub(crate) fn wakeups(mut self) -> WakeStats {
+        WakeStats::of(&mut self.late)
+    }
+}
+
+/// Percentile `p` of sorted `nanos`, in µs (0 if empty).
+fn percentile_us(nanos: &[u32], p: f64) -> f64 {
+    let i = ((p * nanos.len() as f64).ceil() as usize).clamp(1, nanos.len().max(1)) - 1;
+    nanos.get(i).map_or(0.0, |&n| n as f64 / 1e3)
+}
+
+/// How late the audio thread woke for its blocks (the host's tail, apart from the engine's
+/// block time): after a sleep, the time from when the block was due to when the thread ran.
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct WakeStats {
+    /// Median lateness (µs).
+    pub p50_us: f64,
+    /// 99.9th percentile (µs).
+    pub p999_us: f64,
+    /// Latest wake-up (µs).
+    pub max_us: f64,
+    /// Wake-ups measured (blocks that had to wait).
+    pub count: u64,
+}
+
+impl WakeStats {
+    fn of(nanos: &mut [u32]) -> Self {
+        nanos.sort_unstable();
+        Self {
+            p50_us: percentile_us(nanos, 0.5),
+            p999_us: percentile_us(nanos, 0.999),
+            max_us: nanos.last().map_or(0.0, |&n| n as f64 / 1e3),
+            count: nanos.len() as u64,
+        }
+    }
+}
+
+/// Pins the audio thread to the last core and the control thread to the first, as the system
+/// allows; says what happened.
+pub(crate) struct Pinning {
+    /// Core for the audio thread.
+    pub(crate) audio: Option<core_affinity::CoreId>,
+    /// Core for the control thread.
+    pub(crate) control: Option<core_affinity::CoreId>,
+    /// Cores this process may run on.
+    cores: usize,
+}
+
+impl Pinning {
+    /// The cores the process may use (its affinity mask as it was at the first call: once the
+    /// control thread, which is the main thread, has been pinned, the mask it reports is its
+    /// own single core, and a second run would put both threads there).
+    pub(crate) fn plan() -> Self {
+        static CORES: std::sync::OnceLock<Vec<core_affinity::CoreId>> = std::sync::OnceLock::new();
+        let cores = CORES.get_or_init(|| core_affinity::get_core_ids().unwrap_or_default());
+        let (audio, control) = match cores.len() {
+            0 => (None, None),
+            1 => (Some(cores[0]), None),
+            n => (Some(cores[n - 1]), Some(cores[0])),
+        };
+        Self {
+            audio,
+            control,
+            cores: cores.len(),
+        }
+    }
+
+    /// What was achieved, in words, given whether each thread's `sched_setaffinity` worked.
+    pub(crate) fn describe(&self, audio_pinned: bool, control_pinned: bool) -> String {
+        let core = |c: Option<core_affinity::CoreId>| c.map_or(0, |c| c.id);
+        match (self.cores, audio_pinned, control_pinned) {
+            (0, _, _) => "no: the process's CPU affinity could not be read (sched_getaffinity failed)".into(),
+            (1, true, _) => format!(
+                "audio thread on core {}; the process may use one core only, so the control thread shares it",
+                core(self.audio)
+            ),
+            (_, true, true) => format!(
+                "audio thread on core {}, control thread on core {}",
+                core(self.audio),
+                core(self.control)
+            ),
+            (_, a, c) => format!(
+                "no: sched_setaffinity refused for the {} (the cores are {} of the process's mask)",
+                match (a, c) {
+                    (false, false) => "audio and control threads",
+                    (false, true) => "audio thread",
+                    _ => "control thread",
+                },
+                self.cores
+            ),
         }
     }
 }
@@ -383,10 +511,7 @@ impl BlockStats {
         let misses = nanos.iter().filter(|&&n| n as f64 > deadline_ns).count() as u64;
         let mean = nanos.iter().map(|&n| n as f64).sum::<f64>() / nanos.len().max(1) as f64;
         nanos.sort_unstable();
-        let pct = |p: f64| {
-            let i = ((p * nanos.len() as f64).ceil() as usize).clamp(1, nanos.len().max(1)) - 1;
-            nanos.get(i).map_or(0.0, |&n| n as f64 / 1e3)
-        };
+        let pct = |p: f64| percentile_us(nanos, p);
         Self {
             deadline_us: deadline_ns / 1e3,
             p50_us: pct(0.5),
@@ -456,12 +581,8 @@ fn measure(config: &VoiceConfig, options: &RunOptions) -> Result<Report, CliErro
     let (mut cmd_tx, mut cmd_rx) = rtrb::RingBuffer::<Command>::new(256);
     let (mut ret_tx, mut ret_rx) = rtrb::RingBuffer::<Vec<Voice>>::new(4);
     let (mut meter_tx, mut meter_rx) = rtrb::RingBuffer::<Meter>::new(4096);
-    let cores = core_affinity::get_core_ids().unwrap_or_default();
-    let (audio_core, control_core) = match cores.len() {
-        0 => (None, None),
-        1 => (Some(cores[0]), None),
-        n => (Some(cores[n - 1]), Some(cores[0])),
-    };
+    let pinning = Pinning::plan();
+    let audio_core = pinning.audio;
 
     let audio_shared = Arc::clone(&shared);
     let audio = std::thread::Builder::new()
@@ -477,8 +598,7 @@ fn measure(config: &VoiceConfig, options: &RunOptions) -> Result<Report, CliErro
             // Non-zero fill: every page is written (mapped) now, not by a page fault mid-run.
             let mut nanos = vec![u32::MAX; blocks];
             let s = &audio_shared;
-            let start = Instant::now();
-            let mut pacer = Pacer::new(period, spin);
+            let mut pacer = Pacer::new(period, spin, blocks);
             for slot in nanos.iter_mut() {
                 let clock = BlockClock::start();
                 while let Ok(cmd) = cmd_rx.pop() {
@@ -526,12 +646,12 @@ fn measure(config: &VoiceConfig, options: &RunOptions) -> Result<Report, CliErro
             }
             s.stop.store(true, Ordering::Release);
             let faults: u64 = pool.iter().map(|v| v.fault_count()).sum();
-            (nanos, realtime, pinned, faults, start.elapsed())
+            (nanos, realtime, pinned, faults, pacer.wakeups())
         })
         .map_err(|e| CliError::other(format!("cannot start the audio thread: {e}")))?;
 
     // The control thread is this one.
-    let control_pinned = control_core.is_some_and(core_affinity::set_for_current);
+    let control_pinned = pinning.control.is_some_and(core_affinity::set_for_current);
     let mut meters = 0u64;
     let mut loudest = 0.0f32;
     let mut k = 0u64;
@@ -612,7 +732,7 @@ fn measure(config: &VoiceConfig, options: &RunOptions) -> Result<Report, CliErro
         }
         std::thread::sleep(period);
     }
-    let (mut nanos, realtime, pinned, faults, _wall) = audio
+    let (mut nanos, realtime, pinned, faults, wakeup) = audio
         .join()
         .map_err(|_| CliError::other("the audio thread panicked"))?;
     if let Some(e) = swap_failed {
@@ -636,7 +756,10 @@ fn measure(config: &VoiceConfig, options: &RunOptions) -> Result<Report, CliErro
         stats,
         realtime_priority: realtime,
         max_voices: None,
-        pinned: pinned && control_pinned,
+        pinned: pinned && (control_pinned || pinning.control.is_none()),
+        pinning: pinning.describe(pinned, control_pinned),
+        wakeup,
+        trials_per_step: None,
         swaps: shared.swaps.load(Ordering::Relaxed),
         floods: 0,
         commands: shared.commands.load(Ordering::Relaxed),
@@ -648,41 +771,76 @@ fn measure(config: &VoiceConfig, options: &RunOptions) -> Result<Report, CliErro
     })
 }
 
-/// Whether a run meets the real-time criterion: p99.9 under half the deadline, no misses.
-fn passes(r: &Report) -> bool {
-    r.stats.p999_us < 0.5 * r.stats.deadline_us && r.stats.misses == 0
+/// The median of `values` (sorted in place; not empty).
+fn median(values: &mut [f64]) -> f64 {
+    values.sort_by(f64::total_cmp);
+    let n = values.len();
+    if n % 2 == 1 {
+        values[n / 2]
+    } else {
+        0.5 * (values[n / 2 - 1] + values[n / 2])
+    }
 }
 
-/// Doubles the voice count until the criterion fails, then bisects.
-fn find_max(config: &VoiceConfig, options: RunOptions, quiet: bool) -> Result<Report, CliError> {
-    let trial = |n: usize| -> Result<Report, CliError> {
-        let r = measure(
-            config,
-            &RunOptions {
-                voices: n,
-                self_test: false,
-                ..options
-            },
-        )?;
+/// Doubles the voice count until the criterion fails, then bisects to within 1/16. Each count is
+/// run `trials` times and judged by the median of the runs' p99.9 block times (and of their
+/// misses): a block time is the engine's work, but one run may catch a host stall (a virtual
+/// CPU's wake-up, another process) in its few worst blocks, and a search that believed it would
+/// never look back. The report is the median run of the largest passing count.
+fn find_max(
+    config: &VoiceConfig,
+    options: RunOptions,
+    trials: usize,
+    quiet: bool,
+) -> Result<Report, CliError> {
+    // (passes, the median run).
+    let step = |n: usize| -> Result<(bool, Report), CliError> {
+        let mut runs = Vec::with_capacity(trials);
+        for _ in 0..trials {
+            runs.push(measure(
+                config,
+                &RunOptions {
+                    voices: n,
+                    self_test: false,
+                    ..options
+                },
+            )?);
+        }
+        let p999 = median(&mut runs.iter().map(|r| r.stats.p999_us).collect::<Vec<_>>());
+        let misses = median(
+            &mut runs
+                .iter()
+                .map(|r| r.stats.misses as f64)
+                .collect::<Vec<_>>(),
+        );
+        let deadline = runs[0].stats.deadline_us;
+        let pass = p999 < 0.5 * deadline && misses == 0.0;
         if !quiet {
+            let each: Vec<String> = runs
+                .iter()
+                .map(|r| format!("{:.0}", r.stats.p999_us))
+                .collect();
             eprintln!(
-                "  {n:4} voices: p50 {:.1} µs, p99.9 {:.1} µs, max {:.1} µs, {} misses -> {}",
-                r.stats.p50_us,
-                r.stats.p999_us,
-                r.stats.max_us,
-                r.stats.misses,
-                if passes(&r) { "pass" } else { "fail" }
+                "  {n:4} voices: p99.9 {} µs (median {p999:.1}; half the deadline {:.1}), p50 {:.1} µs, max {:.1} µs, wake-up p99.9 {:.1} µs -> {}",
+                each.join(" / "),
+                0.5 * deadline,
+                runs[0].stats.p50_us,
+                runs.iter().map(|r| r.stats.max_us).fold(0.0, f64::max),
+                runs.iter().map(|r| r.wakeup.p999_us).fold(0.0, f64::max),
+                if pass { "pass" } else { "fail" }
             );
         }
-        Ok(r)
+        runs.sort_by(|a, b| a.stats.p999_us.total_cmp(&b.stats.p999_us));
+        let middle = runs.swap_remove(runs.len() / 2);
+        Ok((pass, middle))
     };
     let mut best: Option<Report> = None;
     let mut lo = 0usize;
     let mut hi = 0usize;
     let mut n = 8usize;
     loop {
-        let r = trial(n)?;
-        if passes(&r) {
+        let (pass, r) = step(n)?;
+        if pass {
             lo = n;
             best = Some(r);
             n *= 2;
@@ -700,8 +858,8 @@ fn find_max(config: &VoiceConfig, options: RunOptions, quiet: bool) -> Result<Re
             if mid == 0 {
                 break;
             }
-            let r = trial(mid)?;
-            if passes(&r) {
+            let (pass, r) = step(mid)?;
+            if pass {
                 lo = mid;
                 best = Some(r);
             } else {
@@ -711,8 +869,9 @@ fn find_max(config: &VoiceConfig, options: RunOptions, quiet: bool) -> Result<Re
     }
     let mut report = match best {
         Some(r) => r,
-        None => trial(1)?,
+        None => step(1)?.1,
     };
     report.max_voices = Some(lo);
+    report.trials_per_step = Some(trials);
     Ok(report)
 }

@@ -42,7 +42,8 @@
 //! `pthread_mutex_lock`, ...) are exported, so the plugin's calls bind to them too.
 
 use crate::rtcheck::{
-    become_audio_thread, BlockClock, BlockStats, Meter, Pacer, Report, RunOptions,
+    become_audio_thread, BlockClock, BlockStats, Meter, Pacer, Pinning, Report, RunOptions,
+    WakeStats,
 };
 use crate::CliError;
 use atomic_float::AtomicF64;
@@ -287,6 +288,8 @@ struct AudioResult {
     realtime: bool,
     /// Whether the thread was pinned.
     pinned: bool,
+    /// How late it woke for its blocks.
+    wakeup: WakeStats,
     /// Blocks that failed or produced a non-finite or subnormal sample.
     faults: u64,
     /// The stopped processor, to be deactivated on the main thread.
@@ -557,12 +560,8 @@ fn run_instance(
             shared.commands.fetch_add(1, Ordering::Relaxed);
         }
     }
-    let cores = core_affinity::get_core_ids().unwrap_or_default();
-    let (audio_core, control_core) = match cores.len() {
-        0 => (None, None),
-        1 => (Some(cores[0]), None),
-        n => (Some(cores[n - 1]), Some(cores[0])),
-    };
+    let pinning = Pinning::plan();
+    let audio_core = pinning.audio;
 
     let audio_thread = AudioThread {
         stopped,
@@ -584,7 +583,7 @@ fn run_instance(
         .map_err(|e| CliError::other(format!("cannot start the audio thread: {e}")))?;
 
     // The control thread is this one, also the plugin's main thread.
-    let control_pinned = control_core.is_some_and(core_affinity::set_for_current);
+    let control_pinned = pinning.control.is_some_and(core_affinity::set_for_current);
     let mut meters = 0u64;
     let mut loudest = 0.0f32;
     let mut k = 0u64;
@@ -695,6 +694,7 @@ fn run_instance(
         mut nanos,
         realtime,
         pinned,
+        wakeup,
         faults,
         processor,
     } = match audio {
@@ -724,7 +724,10 @@ fn run_instance(
         stats,
         realtime_priority: realtime,
         max_voices: None,
-        pinned: pinned && control_pinned,
+        pinned: pinned && (control_pinned || pinning.control.is_none()),
+        pinning: pinning.describe(pinned, control_pinned),
+        wakeup,
+        trials_per_step: None,
         swaps: shared.swaps.load(Ordering::Relaxed),
         floods: shared.floods.load(Ordering::Relaxed),
         commands: shared.commands.load(Ordering::Relaxed),
@@ -837,7 +840,7 @@ impl AudioThread {
         let mut nanos = vec![u32::MAX; blocks];
         let mut faults = 0u64;
         let mut steady_time = 0u64;
-        let mut pacer = Pacer::new(period, spin);
+        let mut pacer = Pacer::new(period, spin, blocks);
         for (k, slot) in nanos.iter_mut().enumerate() {
             let clock = BlockClock::start();
             events.clear();
@@ -920,6 +923,7 @@ impl AudioThread {
             nanos,
             realtime,
             pinned,
+            wakeup: pacer.wakeups(),
             faults,
             processor: processor.stop_processing(),
         })
