@@ -43,6 +43,7 @@ pub struct ConductionKernel {
     decay0: [f64; MODES],
     gain0: [f64; MODES],
     c_inst: f64,
+    disc: DiscFactor,
 }
 
 impl ConductionKernel {
@@ -70,6 +71,7 @@ impl ConductionKernel {
             decay0: [0.0; MODES],
             gain0: [0.0; MODES],
             c_inst: 0.0,
+            disc: DiscFactor::smoothed(delta),
         };
         let (mut d0, mut g0) = ([0.0; MODES], [0.0; MODES]);
         k.coefficients(0.0, &mut d0, &mut g0);
@@ -100,6 +102,26 @@ impl ConductionKernel {
             decay[j] = e;
             gain[j] = (1.0 - e) / rate_h;
         }
+    }
+
+    /// Node weights of a stationary disc of radius a on a half-space of diffusivity D, with
+    /// `a2_over_d = a²/D` (s): `w_j·m̄(ξ_j·a²/D)` into `weights`, where m̄ is the cell average
+    /// of [`disc_weight_factor_exact`]. Returns the instantaneous gain `Σ w_j m̄_j b_j + c_inst`
+    /// (γ = 0). The flux per unit effusivity is then `Σ weights_j·s_j + gain·x[n] + g∞·θ[n]`
+    /// with the steady term `g∞ = (3π/8)·sqrt(D)/a` ([`DISC_STEADY_FACTOR`]). No allocation.
+    #[inline]
+    pub fn disc_weights(&self, a2_over_d: f64, weights: &mut [f64; MODES]) -> f64 {
+        let mut gain = self.c_inst;
+        for j in 0..MODES {
+            weights[j] = self.w[j] * self.disc.at(self.xi[j] * a2_over_d);
+            gain += weights[j] * self.gain0[j];
+        }
+        gain
+    }
+
+    /// Node rates ξ_j (1/s).
+    pub fn rates(&self) -> &[f64; MODES] {
+        &self.xi
     }
 
     /// Coefficients at γ = 0 (the stationary side), precomputed.
@@ -156,6 +178,17 @@ impl ModeBank {
         acc
     }
 
+    /// History part of the flux with explicit node weights (the disc kernel):
+    /// `Σ weights_j·E_j·s_j[n−1]`.
+    #[inline(always)]
+    pub fn history_weighted(&self, weights: &[f64; MODES], decay: &[f64; MODES]) -> f64 {
+        let mut acc = 0.0;
+        for j in 0..MODES {
+            acc += weights[j] * decay[j] * self.s[j];
+        }
+        acc
+    }
+
     /// Instantaneous gain G = Σ w_j·b_j + c_inst: flux per unit of this step's input x\[n\].
     #[inline(always)]
     pub fn gain(k: &ConductionKernel, gain: &[f64; MODES]) -> f64 {
@@ -187,5 +220,228 @@ impl ModeBank {
     /// Whether every state is finite.
     pub fn is_finite(&self) -> bool {
         self.s.iter().all(|x| x.is_finite())
+    }
+}
+
+/// Steady spreading conductance of a uniformly heated disc on a half-space, in units of K/a:
+/// the mean temperature of a disc of radius a carrying flux q is `8qa/(3πK)` at steady state,
+/// so the steady flux per unit mean temperature is `(3π/8)·K/a` (Carslaw & Jaeger §10.5) \[D\].
+pub const DISC_STEADY_FACTOR: f64 = 3.0 * PI / 8.0;
+/// Low-frequency limit of [`disc_weight_factor_exact`]: `(3π/8)²/2 = 9π²/128` \[D\].
+pub const DISC_LOW_FACTOR: f64 = 9.0 * PI * PI / 128.0;
+/// Entries of the tabulated [`disc_weight_factor_exact`], log-spaced in σ.
+pub const DISC_TABLE_LEN: usize = 121;
+/// Smallest tabulated dimensionless rate σ = ξa²/D; below it the factor is its limit.
+pub const DISC_SIGMA_MIN: f64 = 1e-6;
+/// Largest tabulated σ; above it the factor approaches 1 like σ^(−1/2).
+pub const DISC_SIGMA_MAX: f64 = 1e6;
+
+/// Bessel function of the first kind of order one, J1(x); rational approximation of
+/// Numerical Recipes §6.5 (Hart), absolute error below 1e-8.
+pub fn bessel_j1(x: f64) -> f64 {
+    let ax = x.abs();
+    if ax < 8.0 {
+        let y = x * x;
+        let n = x
+            * (72_362_614_232.0
+                + y * (-7_895_059_235.0
+                    + y * (242_396_853.1
+                        + y * (-2_972_611.439 + y * (15_704.482_60 + y * (-30.160_366_06))))));
+        let d = 144_725_228_442.0
+            + y * (2_300_535_178.0
+                + y * (18_583_304.74 + y * (99_447.433_94 + y * (376.999_139_7 + y))));
+        n / d
+    } else {
+        let z = 8.0 / ax;
+        let y = z * z;
+        let xx = ax - 2.356_194_491;
+        let p = 1.0
+            + y * (0.183_105e-2
+                + y * (-0.351_639_649_6e-4 + y * (0.245_752_017_4e-5 + y * (-0.240_337_019e-6))));
+        let q = 0.046_874_999_95
+            + y * (-0.200_269_087_3e-3
+                + y * (0.844_919_909_6e-5 + y * (-0.882_289_87e-6 + y * 0.105_787_412e-6)));
+        let ans = (0.636_619_772 / ax).sqrt() * (xx.cos() * p - z * xx.sin() * q);
+        if x < 0.0 {
+            -ans
+        } else {
+            ans
+        }
+    }
+}
+
+/// Composite Simpson rule of `f` on `[a, b]` with `n` (made even) intervals.
+fn simpson(f: impl Fn(f64) -> f64, a: f64, b: f64, n: usize) -> f64 {
+    let n = (n + n % 2).max(2);
+    let h = (b - a) / n as f64;
+    let mut s = f(a) + f(b);
+    for i in 1..n {
+        s += if i % 2 == 1 { 4.0 } else { 2.0 } * f(a + i as f64 * h);
+    }
+    s * h / 3.0
+}
+
+/// The ratio m(σ) of the spectral density of the disc kernel to that of the 1-D kernel at the
+/// dimensionless rate σ = ξa²/D, computed from the exact transfer function (no table):
+///
+/// A uniform flux q(t) on a disc of radius a on a half-space (conductivity K, diffusivity D)
+/// raises the disc's mean temperature by `θ̄(s) = Z(s)·q(s)` with
+/// `Z(s) = (2√D/K)∫_0^∞ J1²(λa)/(λ·sqrt(s + λ²D)) dλ` (Hankel transform of the surface
+/// temperature, averaged over the disc) \[D\]. The flux that a given mean temperature drives is
+/// `Y(s)·θ̄` with `Y = 1/Z`; `Y(s)/s` is a Stieltjes function, so the flux after a unit step of θ̄
+/// is `G∞ + ∫ρ(ξ)e^(−ξt)dξ` with `G∞ = (3π/8)K/a` and ρ ≥ 0, read off the branch cut:
+/// with `z(−σ ± i0) = 2(P ∓ iQ)`,
+/// `P = ∫_{√σ}^∞ J1²(x)/(x·sqrt(x²−σ)) dx`, `Q = ∫_0^{√σ} J1²(x)/(x·sqrt(σ−x²)) dx`,
+/// `ρ = e·m(σ)/(π·sqrt(ξ))` with `m(σ) = Q / (2√σ·(P² + Q²))`.
+/// For the 1-D half-space m = 1; for the disc m → 1 as σ → ∞ (short times: 1-D) and
+/// m → 9π²/128 ≈ 0.694 as σ → 0 (long times: the slow approach to steady spreading).
+pub fn disc_weight_factor_exact(sigma: f64) -> f64 {
+    let rs = sigma.sqrt();
+    let j1sq_over_x = |x: f64| {
+        if x < 1e-12 {
+            0.0
+        } else {
+            let j = bessel_j1(x);
+            j * j / x
+        }
+    };
+    // Q: x = √σ·sin φ removes the end singularity.
+    let nq = 64 + (8.0 * rs) as usize;
+    let q = simpson(
+        |phi: f64| j1sq_over_x(rs * phi.sin()),
+        0.0,
+        0.5 * PI,
+        nq,
+    );
+    // P: x = √σ·cosh u on [√σ, √σ + 1] (there J1²/(x·sqrt(x²−σ))·dx = J1²(x)/x·du), then x
+    // directly up to X = √σ + 401, then the averaged tail J1² ≈ 1/(πx):
+    // ∫_X^∞ dx/(πx²·sqrt(x²−σ)) = 1/(πX²·(1 + sqrt(1 − σ/X²))).
+    let x1 = rs + 1.0;
+    let p_near = if rs > 0.0 {
+        simpson(|u: f64| j1sq_over_x(rs * u.cosh()), 0.0, (x1 / rs).acosh(), 400)
+    } else {
+        0.0
+    };
+    let x_top = x1 + 400.0;
+    let p_far = simpson(
+        |x: f64| {
+            let j = bessel_j1(x);
+            j * j / (x * (x * x - sigma).sqrt())
+        },
+        x1,
+        x_top,
+        20_000,
+    );
+    let tail = 1.0 / (PI * x_top * x_top * (1.0 + (1.0 - sigma / (x_top * x_top)).sqrt()));
+    let p = p_near + p_far + tail;
+    q / (2.0 * rs * (p * p + q * q))
+}
+
+/// [`disc_weight_factor_exact`] on [`DISC_TABLE_LEN`] log-spaced σ from [`DISC_SIGMA_MIN`] to
+/// [`DISC_SIGMA_MAX`], computed once per process (about 10⁶ Bessel evaluations).
+fn disc_table() -> &'static [f64; DISC_TABLE_LEN] {
+    static TABLE: std::sync::OnceLock<[f64; DISC_TABLE_LEN]> = std::sync::OnceLock::new();
+    TABLE.get_or_init(|| {
+        let mut t = [0.0; DISC_TABLE_LEN];
+        let step = (DISC_SIGMA_MAX / DISC_SIGMA_MIN).ln() / (DISC_TABLE_LEN - 1) as f64;
+        for (i, m) in t.iter_mut().enumerate() {
+            *m = disc_weight_factor_exact(DISC_SIGMA_MIN * (step * i as f64).exp());
+        }
+        t
+    })
+}
+
+/// The disc factor m(σ) from a table held by value (no allocation, no global access).
+#[derive(Debug, Clone, PartialEq)]
+pub struct DiscFactor {
+    m: [f64; DISC_TABLE_LEN],
+    inv_step: f64,
+}
+
+impl Default for DiscFactor {
+    fn default() -> Self {
+        Self {
+            m: *disc_table(),
+            inv_step: (DISC_TABLE_LEN - 1) as f64 / (DISC_SIGMA_MAX / DISC_SIGMA_MIN).ln(),
+        }
+    }
+}
+
+impl DiscFactor {
+    /// m averaged over a quadrature cell of width `delta` in ln σ, with the 1-D density's
+    /// weight σ^½ (what a node of a log-spaced quadrature with spacing `delta` stands for):
+    /// m(σ) oscillates by a few per cent around σ ≈ 10–100 (the disc's sharp edge), on a
+    /// scale finer than the node spacing.
+    pub fn smoothed(delta: f64) -> Self {
+        let raw = Self::default();
+        let mut m = [0.0; DISC_TABLE_LEN];
+        let step = 1.0 / raw.inv_step;
+        const SUB: usize = 32;
+        for (i, out) in m.iter_mut().enumerate() {
+            let (mut num, mut den) = (0.0, 0.0);
+            for k in 0..SUB {
+                let d = delta * ((k as f64 + 0.5) / SUB as f64 - 0.5);
+                let wgt = (0.5 * d).exp();
+                num += wgt * raw.at(DISC_SIGMA_MIN * (step * i as f64 + d).exp());
+                den += wgt;
+            }
+            *out = num / den;
+        }
+        Self {
+            m,
+            inv_step: raw.inv_step,
+        }
+    }
+
+    /// m(σ): linear in ln σ inside the table (spacing 0.1 decade, error below 1e-4); the
+    /// σ → 0 limit below it; `1 − (1 − m_max)·sqrt(σ_max/σ)` above it.
+    #[inline]
+    pub fn at(&self, sigma: f64) -> f64 {
+        if !(sigma > DISC_SIGMA_MIN) {
+            return self.m[0];
+        }
+        if sigma >= DISC_SIGMA_MAX {
+            let last = self.m[DISC_TABLE_LEN - 1];
+            return 1.0 - (1.0 - last) * (DISC_SIGMA_MAX / sigma).sqrt();
+        }
+        let x = (sigma / DISC_SIGMA_MIN).ln() * self.inv_step;
+        let i = (x as usize).min(DISC_TABLE_LEN - 2);
+        let f = x - i as f64;
+        self.m[i] + f * (self.m[i + 1] - self.m[i])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bessel_j1_matches_its_integral_representation() {
+        // J1(x) = (1/π)∫_0^π cos(τ − x·sin τ) dτ; the trapezoid rule is spectrally accurate here.
+        for &x in &[0.1, 1.0, 3.0, 5.0, 7.9, 8.1, 10.0, 30.0, 200.0] {
+            let n = 2000;
+            let mut s = 0.0;
+            for i in 0..=n {
+                let t = PI * i as f64 / n as f64;
+                let w = if i == 0 || i == n { 0.5 } else { 1.0 };
+                s += w * (t - x * t.sin()).cos();
+            }
+            let exact = s / n as f64;
+            assert!((bessel_j1(x) - exact).abs() < 2e-8, "J1({x})");
+        }
+    }
+
+    #[test]
+    fn disc_factor_has_the_right_limits() {
+        let d = DiscFactor::default();
+        for i in 0..DISC_TABLE_LEN {
+            let s = DISC_SIGMA_MIN * 10f64.powf(12.0 * i as f64 / (DISC_TABLE_LEN - 1) as f64);
+            eprintln!("σ {s:.3e}: m {:.5}", d.m[i]);
+        }
+        assert!((d.at(1e-7) - DISC_LOW_FACTOR).abs() < 0.01, "{}", d.at(1e-7));
+        assert!((d.at(1e7) - 1.0).abs() < 0.01, "{}", d.at(1e7));
+        for i in 0..DISC_TABLE_LEN {
+            assert!(d.m[i] > 0.0 && d.m[i] < 1.2);
+        }
     }
 }
