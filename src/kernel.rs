@@ -15,6 +15,18 @@
 //! `x[n] = θ[n] − θ[n−1] + hγθ[n]`, flux `= e·(Σ w_j s_j[n] + c_inst·x[n])`. The flux is linear
 //! in θ\[n\], so the implicit heat balance stays closed-form.
 //!
+//! **The string side: a disc on a half-space.** The contact patch on the string is a disc of
+//! radius a that stays put, so after a time a²/D (≈ 40 ms at 0.3 N) heat spreads sideways
+//! and the 1-D kernel, which never reaches a steady state, overestimates the temperature more
+//! and more. For a uniformly heated disc the flux that a given *mean* temperature θ drives has
+//! the step response `G∞ + ∫ρ(ξ)e^(−ξt)dξ` with `G∞ = (3π/8)K/a` and
+//! `ρ(ξ) = e·m(ξa²/D)/(π√ξ)` ([`disc_weight_factor_exact`]), so it is the same quadrature with
+//! each node weight multiplied by m̄(ξ_j a²/D) (m averaged over the node's cell) plus a
+//! memoryless conductance G∞ on θ ([`ConductionKernel::disc_weights`]). m is tabulated once,
+//! so a change of force (a ∝ sqrt(F)) costs 11 look-ups on the audio thread. Against the exact
+//! mean temperature of a disc under a step of flux (Hankel integral) the kernel is within 1 %
+//! from 1 ms to 100 s at 0.3 N and 3 N, 48 and 192 kHz (`tests/thermal3d.rs`).
+//!
 //! ```
 //! use rosin::kernel::ConductionKernel;
 //! let k = ConductionKernel::new(1.0 / 96_000.0);
@@ -254,14 +266,14 @@ pub fn bessel_j1(x: f64) -> f64 {
     } else {
         let z = 8.0 / ax;
         let y = z * z;
-        let xx = ax - 2.356_194_491;
+        let xx = ax - 3.0 * std::f64::consts::FRAC_PI_4;
         let p = 1.0
             + y * (0.183_105e-2
                 + y * (-0.351_639_649_6e-4 + y * (0.245_752_017_4e-5 + y * (-0.240_337_019e-6))));
         let q = 0.046_874_999_95
             + y * (-0.200_269_087_3e-3
                 + y * (0.844_919_909_6e-5 + y * (-0.882_289_87e-6 + y * 0.105_787_412e-6)));
-        let ans = (0.636_619_772 / ax).sqrt() * (xx.cos() * p - z * xx.sin() * q);
+        let ans = (std::f64::consts::FRAC_2_PI / ax).sqrt() * (xx.cos() * p - z * xx.sin() * q);
         if x < 0.0 {
             -ans
         } else {
@@ -307,18 +319,18 @@ pub fn disc_weight_factor_exact(sigma: f64) -> f64 {
     };
     // Q: x = √σ·sin φ removes the end singularity.
     let nq = 64 + (8.0 * rs) as usize;
-    let q = simpson(
-        |phi: f64| j1sq_over_x(rs * phi.sin()),
-        0.0,
-        0.5 * PI,
-        nq,
-    );
+    let q = simpson(|phi: f64| j1sq_over_x(rs * phi.sin()), 0.0, 0.5 * PI, nq);
     // P: x = √σ·cosh u on [√σ, √σ + 1] (there J1²/(x·sqrt(x²−σ))·dx = J1²(x)/x·du), then x
     // directly up to X = √σ + 401, then the averaged tail J1² ≈ 1/(πx):
     // ∫_X^∞ dx/(πx²·sqrt(x²−σ)) = 1/(πX²·(1 + sqrt(1 − σ/X²))).
     let x1 = rs + 1.0;
     let p_near = if rs > 0.0 {
-        simpson(|u: f64| j1sq_over_x(rs * u.cosh()), 0.0, (x1 / rs).acosh(), 400)
+        simpson(
+            |u: f64| j1sq_over_x(rs * u.cosh()),
+            0.0,
+            (x1 / rs).acosh(),
+            400,
+        )
     } else {
         0.0
     };
@@ -438,7 +450,11 @@ mod tests {
             let s = DISC_SIGMA_MIN * 10f64.powf(12.0 * i as f64 / (DISC_TABLE_LEN - 1) as f64);
             eprintln!("σ {s:.3e}: m {:.5}", d.m[i]);
         }
-        assert!((d.at(1e-7) - DISC_LOW_FACTOR).abs() < 0.01, "{}", d.at(1e-7));
+        assert!(
+            (d.at(1e-7) - DISC_LOW_FACTOR).abs() < 0.01,
+            "{}",
+            d.at(1e-7)
+        );
         assert!((d.at(1e7) - 1.0).abs() < 0.01, "{}", d.at(1e7));
         for i in 0..DISC_TABLE_LEN {
             assert!(d.m[i] > 0.0 && d.m[i] < 1.2);
