@@ -1,25 +1,49 @@
 //! Calibration of the thermal model: the steady-sliding friction curve re-plotted against the
 //! contact temperature it implies, μ(θ) (`physics.md` §2.6; W03 §2.1, "Fig. 3").
 //!
-//! In the steady-sliding rig a rosin-coated perspex cylinder slides at speed v over a stationary
-//! one. In steady state the frictional heat balances convection by the rosin flowing through the
-//! contact and conduction into the moving surface (the stationary body's 1-D conduction decays to
-//! zero) \[D\]:
+//! The paper's procedure (W03 §2.1): simulate the steady-sliding experiment that measured
+//! Fig. 1 with the heat model, which gives the contact temperature θ(v) as a function of sliding
+//! speed; since θ(v) is strictly increasing, μ(θ) = μ_ss(v(θ)) is single-valued. In steady
+//! state the frictional heat balances convection by the rosin flowing through the contact and
+//! conduction; which conduction depends on the contact simulated
+//! ([`crate::config::CalibrationContact`]):
 //!
-//! `μ_ss(v)·F·v = θ(v)·[ρ_r·c_r·δ·a·v + A·e_m·sqrt(3v/(8a))]`, with `A = π·a1²·F`, `a = a1·sqrt(F)`.
+//! - **Rig** (W03): a rosin-coated perspex cylinder slides over a stationary one; the moving
+//!   cylinder is swept at the sliding speed and the stationary one, a 1-D half-space, takes no
+//!   heat in steady state \[D\]:
+//!   `μ_ss(v)·F·v = θ(v)·[ρ_r·c_r·δ·a·v + A·e_m·sqrt(3v/(8a))]`, with `A = π·a1²·F`,
+//!   `a = a1·sqrt(F)`. This reproduces W03's Fig. 3 (`physics.md` §2.6) and is kept as that
+//!   check.
+//! - **Bowing** (default): the bowing contact itself, with the bow side (effusivity e_b) swept
+//!   and steady 3-D spreading into the string (`(3π/8)·K_s/a`), at the calibration force. Then
+//!   steady sliding of the bowing model gives back Fig. 1 at that force, so the two friction
+//!   models compared by the paper share their steady friction. The rig's μ(θ) would not: its
+//!   moving side (577) is more effusive than the bow side (449) and its stationary side takes no
+//!   steady heat, so the bowing contact would slide at other temperatures, hence other μ, than
+//!   the rig at the same speed.
 //!
-//! θ(v) is strictly increasing, so μ(θ) = μ_ss(v(θ)) is single-valued. This module computes the
-//! table in code from the curve and the contact parameters; nothing is pasted.
+//! Fig. 1 is one measurement at one load. The thermal model's steady friction depends on the
+//! load (θ grows like F^¼–F^½ at a given speed because A ∝ F and a ∝ sqrt(F)), so the
+//! calibration is made at the force of that measurement, [`ContactConfig::calibration_force_n`]
+//! (1 N: the force at which W03's Fig. 3 is reproduced, §2.6 \[X\]). At other forces steady
+//! sliding departs from Fig. 1; that is the model's prediction, not a calibration error, and a
+//! μ(θ) that is a property of the rosin (κ_A·τ_y(θ)) cannot be fitted to every load at once.
+//!
+//! This module computes the table in code from the curve and the contact parameters; nothing is
+//! pasted.
 //!
 //! ```
 //! use rosin::calibration::ThermalCalibration;
-//! let cal = ThermalCalibration::compute(&Default::default(), &Default::default()).unwrap();
+//! use rosin::{CalibrationContact, ContactConfig};
+//! let rig = ContactConfig { calibration: CalibrationContact::Rig, ..Default::default() };
+//! let cal = ThermalCalibration::compute(&Default::default(), &rig).unwrap();
 //! assert!((cal.mu(20.0) - 0.923).abs() < 0.01); // physics.md §2.6 reconstruction
 //! ```
 
-use crate::config::ContactConfig;
+use crate::config::{CalibrationContact, ContactConfig, StringConduction};
 use crate::error::ConfigError;
 use crate::friction_curve::FrictionCurve;
+use crate::kernel::DISC_STEADY_FACTOR;
 use std::f64::consts::PI;
 
 /// Number of entries of the μ(θ) table.
@@ -30,8 +54,27 @@ pub const TABLE_TOP_SPEED_M_PER_S: f64 = 3.0;
 /// of the moving surface stays in contact for a mean time 8a/(3u) (SW00 eq. 20 \[S\]).
 pub const RENEWAL_FACTOR: f64 = 3.0 / 8.0;
 
-/// Steady contact temperature rise θ(v) (K) in the calibration rig at sliding speed `v` (m/s).
+/// Steady contact temperature rise θ(v) (K) of the calibration at sliding speed `v` (m/s): the
+/// rig ([`rig_steady_temperature_rise_k`]) or the bowing contact
+/// ([`bowing_steady_temperature_rise_k`] at the calibration force), as `contact.calibration`
+/// says.
 pub fn steady_temperature_rise_k(curve: &FrictionCurve, contact: &ContactConfig, v: f64) -> f64 {
+    match contact.calibration {
+        CalibrationContact::Rig => rig_steady_temperature_rise_k(curve, contact, v),
+        CalibrationContact::Bowing => {
+            bowing_steady_temperature_rise_k(curve, contact, v, contact.calibration_force_n)
+        }
+    }
+}
+
+/// Steady contact temperature rise θ(v) (K) in the perspex rig at sliding speed `v` (m/s),
+/// W03's calibration: convection plus the swept moving cylinder; the stationary cylinder is a
+/// 1-D half-space, whose flux decays to zero.
+pub fn rig_steady_temperature_rise_k(
+    curve: &FrictionCurve,
+    contact: &ContactConfig,
+    v: f64,
+) -> f64 {
     let v = v.abs();
     if v == 0.0 {
         return 0.0;
@@ -43,6 +86,42 @@ pub fn steady_temperature_rise_k(curve: &FrictionCurve, contact: &ContactConfig,
     let conduction =
         area * contact.rig_moving_side.effusivity() * (RENEWAL_FACTOR * v / radius).sqrt();
     curve.mu(v) * force * v / (convection + conduction)
+}
+
+/// Steady conductance of the string side per unit area (W/(m²·K)) at contact radius `radius`:
+/// `(3π/8)·K/a` for [`StringConduction::Disc`], 0 for a 1-D half-space.
+pub fn string_steady_conductance(contact: &ContactConfig, radius: f64) -> f64 {
+    match contact.string_conduction {
+        StringConduction::Disc => {
+            DISC_STEADY_FACTOR * contact.string_side.conductivity_w_per_m_k / radius
+        }
+        StringConduction::OneDimensional => 0.0,
+    }
+}
+
+/// Steady contact temperature rise θ(v) (K) of the bowing contact sliding steadily at `v`
+/// (m/s) under normal force `force_n` (N) with friction μ_ss(v): the heat balance of
+/// [`crate::thermal`] at steady state, i.e. convection, the bow side swept at renewal rate
+/// 3v/(8a) and steady spreading into the string:
+/// `μ_ss(v)·F·v = θ·[ρ_r c_r δ a v + A·(e_b·sqrt(3v/(8a)) + g_s)]`, `g_s` from
+/// [`string_steady_conductance`].
+pub fn bowing_steady_temperature_rise_k(
+    curve: &FrictionCurve,
+    contact: &ContactConfig,
+    v: f64,
+    force_n: f64,
+) -> f64 {
+    let v = v.abs();
+    if v == 0.0 {
+        return 0.0;
+    }
+    let radius = contact.contact_radius_at_1n_m * force_n.sqrt();
+    let area = PI * contact.contact_radius_at_1n_m.powi(2) * force_n;
+    let convection = contact.layer_heat_capacity_j_per_m2_k() * radius * v;
+    let conduction = area
+        * (contact.bow_side.effusivity() * (RENEWAL_FACTOR * v / radius).sqrt()
+            + string_steady_conductance(contact, radius));
+    curve.mu(v) * force_n * v / (convection + conduction)
 }
 
 /// Checks that θ(v) is strictly increasing on a fine log grid from 1e-8 m/s to the top of the

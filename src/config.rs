@@ -160,8 +160,16 @@ pub struct ContactConfig {
     /// The moving perspex cylinder of the calibration rig (PMMA handbook values: 1190 kg/m³,
     /// 1470 J/(kg·K), 0.19 W/(m·K), effusivity ≈ 577) \[E\].
     pub rig_moving_side: Material,
-    /// Normal force of the steady-sliding calibration (N). Default 1 N \[X, §2.6\].
+    /// Normal force of the steady-sliding calibration (N): the force of the measurement behind
+    /// the paper's Fig. 1. Default 1 N \[X, §2.6: the force at which W03's calibration is
+    /// reproduced\]. The thermal model's steady friction depends on the force (the contact
+    /// radius grows like sqrt(F)), so steady sliding reproduces Fig. 1 exactly at this force only.
     pub calibration_force_n: f64,
+    /// Which contact the steady-sliding calibration simulates. Default
+    /// [`CalibrationContact::Bowing`].
+    pub calibration: CalibrationContact,
+    /// How heat conducts into the string. Default [`StringConduction::Disc`].
+    pub string_conduction: StringConduction,
     /// Area-to-load ratio of the bow contact relative to the rig: μ_bow(θ) = scale·μ_rig(θ)
     /// (`physics.md` §2.2). Default 1.
     pub mu_scale: f64,
@@ -193,9 +201,39 @@ impl Default for ContactConfig {
                 conductivity_w_per_m_k: 0.19,
             },
             calibration_force_n: 1.0,
+            calibration: CalibrationContact::Bowing,
+            string_conduction: StringConduction::Disc,
             mu_scale: 1.0,
         }
     }
+}
+
+/// The contact whose steady sliding converts the measured friction curve (Fig. 1) into μ(θ)
+/// (`physics.md` §2.6; `crate::calibration`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CalibrationContact {
+    /// The bowing contact itself (bow side swept at the sliding speed, steady spreading into
+    /// the string), at [`ContactConfig::calibration_force_n`]: steady sliding of the bowing
+    /// model then reproduces Fig. 1 at that force, so the thermal model and the friction-curve
+    /// model share their steady friction and differ only in their dynamics.
+    Bowing,
+    /// W03's procedure: the perspex rig (moving side [`ContactConfig::rig_moving_side`], 1-D
+    /// stationary side, so no steady conduction into it). Reproduces W03's Fig. 3.
+    Rig,
+}
+
+/// Conduction from the contact patch into the string (the stationary side).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StringConduction {
+    /// A uniformly heated disc of the contact radius on a half-space: 1-D at times short
+    /// against a²/D, steady 3-D spreading (conductance (3π/8)·K/a) at long ones
+    /// (`crate::kernel::ConductionKernel::disc_weights`).
+    Disc,
+    /// A 1-D half-space (W03's heat model as reconstructed): no steady state; the contact keeps
+    /// warming for as long as the bow is drawn.
+    OneDimensional,
 }
 
 impl ContactConfig {

@@ -55,7 +55,10 @@ pub mod voice;
 pub mod waveguide;
 
 pub use bow::{ContactState, Frame};
-pub use config::{ContactConfig, FrictionModel, Quality, StringConfig, VoiceConfig};
+pub use config::{
+    CalibrationContact, ContactConfig, FrictionModel, Quality, StringConduction, StringConfig,
+    VoiceConfig,
+};
 pub use controls::Controls;
 pub use error::ConfigError;
 pub use friction_curve::FrictionCurve;

@@ -6,7 +6,14 @@
 //! side (the string, γ = 0) and into the side swept through the contact (the bow, renewal rate
 //! `γ = 3u/(8a)` at sliding speed `u = |Δv|`):
 //!
-//! `q/A = ρcδ·dθ/dt + ρcδ·u·(a/A)·θ + e_s·D^½θ + e_b·(d/dt + γ)^½θ`
+//! `q/A = ρcδ·dθ/dt + ρcδ·u·(a/A)·θ + q_s[θ] + e_b·(d/dt + γ)^½θ`
+//!
+//! The string side `q_s` is the flux a uniformly heated disc of the contact radius a draws from
+//! a half-space at mean temperature θ ([`crate::kernel::ConductionKernel::disc_weights`]): the 1-D
+//! half-derivative `e_s·D^½θ` at times short against a²/D (≈ 40 ms at 0.3 N), steady spreading
+//! `(3π/8)·(K_s/a)·θ` at long ones, so that under steady bowing the contact settles instead of
+//! warming for as long as the bow is drawn. [`StringConduction::OneDimensional`] keeps the 1-D
+//! half-space throughout.
 //!
 //! The storage term is backward-differenced and the conduction terms use the exponential-sum
 //! kernel of [`crate::kernel`], so θ\[n\] solves a linear equation: unconditionally stable
@@ -17,10 +24,10 @@
 //! `μ(θ)` from the calibration table.
 
 use crate::calibration::{ThermalCalibration, RENEWAL_FACTOR};
-use crate::config::ContactConfig;
+use crate::config::{ContactConfig, StringConduction};
 use crate::error::ConfigError;
 use crate::friction_curve::FrictionCurve;
-use crate::kernel::{ConductionKernel, ModeBank, MODES};
+use crate::kernel::{ConductionKernel, ModeBank, DISC_STEADY_FACTOR, MODES};
 use std::f64::consts::PI;
 
 /// Forces below this (N) count as no contact for the geometry (avoids dividing by zero area).
@@ -33,15 +40,18 @@ pub struct ThermalCoefficients {
     storage: f64,
     layer_capacity: f64,
     e_string: f64,
+    k_string: f64,
+    d_string: f64,
+    string_conduction: StringConduction,
     e_bow: f64,
     radius_at_1n: f64,
     mu_scale: f64,
-    string_gain: f64,
     calibration: ThermalCalibration,
 }
 
 impl ThermalCoefficients {
-    /// Derives the coefficients for time step `h` (s). Allocates (the calibration table).
+    /// Derives the coefficients for time step `h` (s). Allocates (the calibration table); the
+    /// first call in a process also tabulates the disc kernel's factor (about 50 ms).
     pub fn new(
         curve: &FrictionCurve,
         contact: &ContactConfig,
@@ -49,13 +59,16 @@ impl ThermalCoefficients {
     ) -> Result<Self, ConfigError> {
         let layer_capacity = contact.layer_heat_capacity_j_per_m2_k();
         let kernel = ConductionKernel::new(h);
-        let string_gain = ModeBank::gain(&kernel, kernel.stationary().1);
         Ok(Self {
             kernel,
-            string_gain,
             storage: layer_capacity / h,
             layer_capacity,
             e_string: contact.string_side.effusivity(),
+            k_string: contact.string_side.conductivity_w_per_m_k,
+            d_string: contact.string_side.conductivity_w_per_m_k
+                / (contact.string_side.density_kg_per_m3
+                    * contact.string_side.specific_heat_j_per_kg_k),
+            string_conduction: contact.string_conduction,
             e_bow: contact.bow_side.effusivity(),
             radius_at_1n: contact.contact_radius_at_1n_m,
             mu_scale: contact.mu_scale,
@@ -88,6 +101,9 @@ pub struct ThermalContact {
     inv_area: f64,
     inv_radius: f64,
     radius: f64,
+    string_weights: [f64; MODES],
+    string_gain: f64,
+    string_steady: f64,
 }
 
 impl ThermalContact {
@@ -106,6 +122,9 @@ impl ThermalContact {
             inv_area: 0.0,
             inv_radius: 0.0,
             radius: 0.0,
+            string_weights: [0.0; MODES],
+            string_gain: 0.0,
+            string_steady: 0.0,
         };
         c.set_force(coeffs, 1.0);
         c
@@ -136,6 +155,21 @@ impl ThermalContact {
             self.inv_area = 1.0 / (PI * coeffs.radius_at_1n * coeffs.radius_at_1n * f);
             self.radius = coeffs.radius_at_1n * f.sqrt();
             self.inv_radius = 1.0 / self.radius;
+            // String side per unit effusivity: node weights and instantaneous gain; and the
+            // steady spreading conductance (W/(m²·K)) of a disc of this radius.
+            let k = &coeffs.kernel;
+            match coeffs.string_conduction {
+                StringConduction::Disc => {
+                    let a2_over_d = self.radius * self.radius / coeffs.d_string;
+                    self.string_gain = k.disc_weights(a2_over_d, &mut self.string_weights);
+                    self.string_steady = DISC_STEADY_FACTOR * coeffs.k_string * self.inv_radius;
+                }
+                StringConduction::OneDimensional => {
+                    self.string_weights = *k.weights();
+                    self.string_gain = ModeBank::gain(k, k.stationary().1);
+                    self.string_steady = 0.0;
+                }
+            }
         }
     }
 
@@ -166,8 +200,8 @@ impl ThermalContact {
         let (d0, g0) = k.stationary();
         let h = k.step_s();
         let prev = self.theta_k;
-        let string_hist = self.string_side.history(k, d0);
-        let string_gain = coeffs.string_gain;
+        let string_hist = self.string_side.history_weighted(&self.string_weights, d0);
+        let string_gain = self.string_gain;
         let bow_hist = self.bow_side.history(k, &self.decay);
         // Convection per unit area: ρcδ·u·a/A.
         let convection = coeffs.layer_capacity * u * self.radius * self.inv_area;
@@ -178,6 +212,7 @@ impl ThermalContact {
         let denominator = coeffs.storage
             + convection
             + coeffs.e_string * string_gain
+            + self.string_steady
             + coeffs.e_bow * self.bow_gain * renew;
         let theta = (numerator / denominator).max(0.0);
         self.string_side.commit(d0, g0, theta - prev);
