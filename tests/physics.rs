@@ -8,7 +8,10 @@ use rosin::bow::coulomb;
 use rosin::calibration::{steady_temperature_rise_k, ThermalCalibration};
 use rosin::classify::{classify, episodes, Regime};
 use rosin::kernel::{ConductionKernel, ModeBank, MODES};
-use rosin::{ContactConfig, ContactState, Controls, Frame, FrictionCurve, FrictionModel, Quality};
+use rosin::{
+    CalibrationContact, ContactConfig, ContactState, Controls, Frame, FrictionCurve, FrictionModel,
+    Quality,
+};
 use std::f64::consts::PI;
 
 const P0_HZ: f64 = 146.8;
@@ -38,8 +41,13 @@ fn calibration_matches_the_reconstruction_table() {
         (60.0, 0.351),
         (70.0, 0.350),
     ];
-    let cal =
-        ThermalCalibration::compute(&FrictionCurve::default(), &ContactConfig::default()).unwrap();
+    // W03's procedure, the perspex rig: the check that our heat model is the paper's. The
+    // engine's default calibration simulates the bowing contact instead (tests/thermal3d.rs).
+    let rig = ContactConfig {
+        calibration: CalibrationContact::Rig,
+        ..ContactConfig::default()
+    };
+    let cal = ThermalCalibration::compute(&FrictionCurve::default(), &rig).unwrap();
     for (theta, mu) in table {
         let got = cal.mu(theta);
         assert!(
@@ -76,12 +84,14 @@ fn calibration_matches_the_reconstruction_table() {
         assert!(m <= last + 1e-12);
         last = m;
     }
-    let (curve, contact) = (FrictionCurve::default(), ContactConfig::default());
-    let mut last = 0.0;
-    for i in 1..500 {
-        let t = steady_temperature_rise_k(&curve, &contact, 1e-6 * 1.03f64.powi(i));
-        assert!(t > last);
-        last = t;
+    let curve = FrictionCurve::default();
+    for contact in [rig, ContactConfig::default()] {
+        let mut last = 0.0;
+        for i in 1..500 {
+            let t = steady_temperature_rise_k(&curve, &contact, 1e-6 * 1.03f64.powi(i));
+            assert!(t > last);
+            last = t;
+        }
     }
 }
 
@@ -302,6 +312,9 @@ fn helmholtz_motion_with_the_friction_curve_model() {
 #[test]
 fn thermal_temperature_and_anticlockwise_friction_loop() {
     let fs = rate(FrictionModel::Thermal);
+    let (curve, contact) = (FrictionCurve::default(), ContactConfig::default());
+    let cal = ThermalCalibration::compute(&curve, &contact).unwrap();
+    let theta_at = |v: f64| steady_temperature_rise_k(&curve, &contact, v);
     for force in [0.2, 0.3, 0.5] {
         let frames = run(FrictionModel::Thermal, fs, &bowed(force, 0.1), 0.4);
         let tail = &frames[frames.len() - (10.0 * fs / P0_HZ) as usize..];
@@ -310,15 +323,26 @@ fn thermal_temperature_and_anticlockwise_friction_loop() {
             .iter()
             .fold((f64::MAX, f64::MIN), |a, &t| (a.0.min(t), a.1.max(t)));
         let mean = theta.iter().sum::<f64>() / theta.len() as f64;
-        eprintln!("F={force}: θ {lo:.1}..{hi:.1} K, mean {mean:.1} K");
-        assert!(
-            (8.0..=22.0).contains(&(hi - lo)),
-            "F={force}: swing {:.1} K",
-            hi - lo
+        // The bounds come from the calibration, not from a particular run (they were 8–22 K
+        // of swing on a 15–60 K mean with 1-D conduction into the string and the rig's μ(θ),
+        // whose temperatures were about twice as high at the same sliding speed): the
+        // temperature swings across the steep part of μ(θ), so that friction falls by a good
+        // part of μ_s − μ_d within each period, and the mean is the temperature of steady
+        // sliding at a speed between a tenth of the bow speed and the Helmholtz slip speed
+        // v_b·(1−β)/β.
+        let (mu_lo, mu_hi) = (cal.mu(lo), cal.mu(hi));
+        let (t_slow, t_fast) = (theta_at(0.1 * 0.05), theta_at(0.05 * 0.9 / 0.1));
+        eprintln!(
+            "F={force}: θ {lo:.1}..{hi:.1} K, mean {mean:.1} K; μ(θ) {mu_lo:.3}..{mu_hi:.3}; \
+             steady θ {t_slow:.1}..{t_fast:.1} K"
         );
         assert!(
-            (15.0..=60.0).contains(&mean),
-            "F={force}: mean rise {mean:.1} K"
+            mu_lo - mu_hi > 0.3 * (1.2 - 0.35),
+            "F={force}: μ swings only {mu_lo:.3}..{mu_hi:.3}"
+        );
+        assert!(
+            (t_slow..=t_fast).contains(&mean),
+            "F={force}: mean rise {mean:.1} K outside {t_slow:.1}..{t_fast:.1} K"
         );
         // The f–v path over the last 10 periods: shoelace area in (v_string, μ) > 0 means
         // anticlockwise; and μ is higher on the way into each slip than on the way out.
@@ -365,7 +389,10 @@ fn temperature_is_never_negative_rises_only_in_slip_and_decays_when_lifted() {
         }
         prev = f.temperature_rise_k;
     }
-    assert!(prev > 10.0);
+    // Warm after 0.3 s of Helmholtz motion: at 0.3 N the contact never cools below about 5 K
+    // during sticking (tests/thermal3d.rs), so any sample is above 4 K. (It was 10 K with 1-D
+    // conduction into the string and the rig's μ(θ), which ran about twice as hot.)
+    assert!(prev > 4.0, "θ only {prev:.2} K after 0.3 s");
     let hot = prev;
     s.set_controls(&Controls { bow_on: false, ..c });
     // The bow leaves the string over the control ramp (64 samples at 48 kHz); then θ only falls.
@@ -380,8 +407,9 @@ fn temperature_is_never_negative_rises_only_in_slip_and_decays_when_lifted() {
         );
         prev = t;
     }
-    // A half-space heated for 0.3 s and then insulated cools like sqrt(0.3 + t) − sqrt(t):
-    // to about a third after 0.5 s. Heat conducts away slowly, but it does go.
+    // A 1-D half-space heated for 0.3 s and then insulated cools like sqrt(0.3 + t) − sqrt(t):
+    // to about a third after 0.5 s; spreading in three dimensions from the patch cools it
+    // faster still. Heat conducts away slowly, but it does go.
     assert!(
         prev < 0.45 * hot,
         "θ still {prev:.2} K after 0.5 s lifted (from {hot:.2} K)"
