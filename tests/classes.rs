@@ -6,7 +6,7 @@
 
 use rosin::classify::{episodes, Regime, RIPPLE_DEPTH_FRACTION, WINDOW_PERIODS};
 use rosin::research::{log_space, run, RunOutput, RunSpec};
-use rosin::{FrictionModel, VoiceConfig};
+use rosin::{CalibrationContact, FrictionModel, StringConduction, VoiceConfig};
 
 /// β of column `i` of the default grid.
 fn beta(i: usize) -> f64 {
@@ -18,12 +18,24 @@ fn force(j: usize) -> f64 {
     log_space(0.01, 10.0, 30)[j]
 }
 
+/// The thermal specimens were found with W03's heat model as first reconstructed: 1-D
+/// conduction into the string and μ(θ) from the perspex rig. These tests are about the
+/// classifier, not the heat model, so they keep producing the same motions with that model
+/// (selected by `string_conduction` and `calibration`); the engine's default (disc conduction,
+/// bowing-contact calibration) moves the cells, which says nothing about the classifier.
+fn specimen_config() -> VoiceConfig {
+    let mut config = VoiceConfig::default();
+    config.contact.string_conduction = StringConduction::OneDimensional;
+    config.contact.calibration = CalibrationContact::Rig;
+    config
+}
+
 fn at(model: FrictionModel, beta: f64, force_n: f64, rate_hz: Option<f64>) -> RunOutput {
     let mut spec = RunSpec::paper(model, beta, force_n);
     if let Some(r) = rate_hz {
         spec.rate_hz = r;
     }
-    run(&VoiceConfig::default(), &spec, true).unwrap()
+    run(&specimen_config(), &spec, true).unwrap()
 }
 
 #[test]

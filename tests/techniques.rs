@@ -10,7 +10,10 @@
 mod common;
 
 use common::{cents, dtft_magnitude, peak_frequency};
-use rosin::{BowedString, Controls, FrictionModel, Pluck, Quality, Touch, Voice, VoiceConfig};
+use rosin::{
+    BowedString, CalibrationContact, Controls, FrictionModel, Pluck, Quality, StringConduction,
+    Touch, Voice, VoiceConfig,
+};
 use std::f64::consts::PI;
 
 /// Host rate of most tests (Hz).
@@ -720,11 +723,16 @@ fn automation_hash(
     quality: Quality,
     calls: impl Fn(&mut Voice, usize),
 ) -> u64 {
-    let config = VoiceConfig {
+    let mut config = VoiceConfig {
         model,
         quality: Some(quality),
         ..VoiceConfig::default()
     };
+    // The hashes were recorded with 1-D conduction into the string and the rig calibration;
+    // both are still selectable and reproduce that engine bit for bit, which is what this
+    // comparison needs (the default heat model has changed the sound since; tests/thermal3d.rs).
+    config.contact.string_conduction = StringConduction::OneDimensional;
+    config.contact.calibration = CalibrationContact::Rig;
     let mut v = Voice::new(&config, HOST_RATE_HZ).unwrap();
     let mut out = [0.0f32; 64];
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
