@@ -11,7 +11,10 @@
 //!
 //! Each voice count: the voices start at once on a D-major scale from the cello D (146.8 Hz,
 //! the paper's bow force, velocity and β), are bowed for [`WARM_UP_S`], then [`REPS`] times
-//! [`SECONDS`] of audio per voice are timed; the median (least–most) is reported.
+//! [`VOICE_SECONDS`] of audio shared among the voices (64 s of one voice, 1 s of each of 64)
+//! are timed; the median (least–most) is reported. Every repetition thus lasts about as long
+//! whatever the voice count (0.3 s of the thermal model here), so that a burst of load from
+//! another process on this shared machine spoils one repetition rather than all of one count.
 //!
 //! Run with `cargo bench --bench peers` (`-- --quick`: a quarter of the duration). Under
 //! `cargo test --benches` (no `--bench` flag) it only renders a few blocks of each model.
@@ -28,10 +31,10 @@ const HOST_RATE_HZ: f64 = 48_000.0;
 const BLOCK: usize = 64;
 /// Bowing before measurement, so the notes are in their steady motion (s).
 const WARM_UP_S: f64 = 0.5;
-/// Audio per voice in each timed repetition (s).
-const SECONDS: f64 = 2.0;
+/// Audio in each timed repetition, summed over the voices (s): `VOICE_SECONDS / n` per voice.
+const VOICE_SECONDS: f64 = 64.0;
 /// Timed repetitions per voice count.
-const REPS: usize = 3;
+const REPS: usize = 5;
 /// The voice counts.
 const VOICES: [usize; 4] = [1, 4, 16, 64];
 /// D major from the cello D string, one octave (Hz); voice `v` plays `SCALE_HZ[v % 8]`
@@ -99,7 +102,8 @@ fn render(voices: &mut [Voice], mix: &mut [f32; BLOCK], blocks: usize) -> f32 {
     sum
 }
 
-/// Cost of `n` voices of `model` (ns per voice-sample), [`REPS`] times `seconds` of audio.
+/// Cost of `n` voices of `model` (ns per voice-sample), [`REPS`] times `seconds` of audio per
+/// voice.
 fn rosin_cost(model: FrictionModel, n: usize, seconds: f64) -> Cost {
     let mut voices = voices(model, n);
     let mut mix = [0.0f32; BLOCK];
@@ -260,14 +264,14 @@ fn main() {
         println!("peers: test mode; measure with `cargo bench --bench peers`");
         return;
     }
-    let seconds = if args.iter().any(|a| a == "--quick") {
-        SECONDS / 4.0
+    let voice_seconds = if args.iter().any(|a| a == "--quick") {
+        VOICE_SECONDS / 4.0
     } else {
-        SECONDS
+        VOICE_SECONDS
     };
     println!(
-        "cost per voice-sample (ns), 48 kHz host, {BLOCK}-sample blocks, {seconds} s of audio \
-         per voice, median of {REPS} (least–most), after {WARM_UP_S} s of bowing"
+        "cost per voice-sample (ns), 48 kHz host, {BLOCK}-sample blocks, {voice_seconds} s of audio \
+         shared among the voices, median of {REPS} (least–most), after {WARM_UP_S} s of bowing"
     );
     let mut stk = Peer::build("stk_bowed", &["-O3", "-march=native"]);
     let mut stk_fast = Peer::build(
@@ -279,6 +283,7 @@ fn main() {
     let rows: Vec<_> = VOICES
         .iter()
         .map(|&n| {
+            let seconds = voice_seconds / n as f64;
             (
                 rosin_cost(FrictionModel::Thermal, n, seconds),
                 rosin_cost(FrictionModel::Curve, n, seconds),

@@ -3,7 +3,7 @@
 // blocks at 48 kHz, every voice in turn on each block, summed into one mix.
 //
 //   g++ -O3 -march=native -std=c++17 -I/usr/include/stk stk_bowed.cpp -o stk_bowed -lstk
-//   ./stk_bowed [SECONDS [REPS [N...]]]
+//   ./stk_bowed [SECONDS [REPS [N...]]]      (SECONDS of audio per voice, default 2)
 //
 // For each N (default 1, 4, 16, 64): the voices start at once (noteOn on a D-major scale from the cello D,
 // 146.8 Hz, amplitude 0.8, STK's other controls at their defaults: no vibrato, bow pressure and
