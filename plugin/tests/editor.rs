@@ -147,6 +147,31 @@ fn the_editor_opens_resizes_and_closes_ten_times_while_playing() {
     }
 }
 
+/// Plays on until a picture of the editor's window in `parent` (taken with `xwd` into `xwd`)
+/// shows both live traces, at most [`WAIT`]; returns that picture.
+fn live_traces(
+    s: &mut Session,
+    display: &str,
+    parent: &Parent,
+    xwd: &std::path::Path,
+    what: &str,
+) -> xvfb::Image {
+    let id = parent.child().expect("the editor's window").to_string();
+    let start = Instant::now();
+    loop {
+        s.render(512, 512, &[]);
+        if let Some(image) = xvfb::screenshot(display, ["-id", &id], xwd) {
+            if xvfb::TRACES
+                .iter()
+                .all(|&c| xvfb::count_near(&image, c, 16) > 100)
+            {
+                return image;
+            }
+        }
+        assert!(start.elapsed() < WAIT, "{what}: not within {WAIT:?}");
+    }
+}
+
 /// How long the editor takes to open (a measurement, printed; asserted only to happen within
 /// [`WAIT`]): from `gui.create` through `set_parent` and `show` to its window being mapped in
 /// the parent, and to its first picture with both live traces on screen (polled with `xwd`,
@@ -177,19 +202,13 @@ fn how_long_the_editor_takes_to_open() {
             parent.children() > 0
         });
         let mapped = start.elapsed();
-        let id = parent.child().expect("the editor's window").to_string();
-        loop {
-            s.render(512, 512, &[]);
-            if let Some(image) = xvfb::screenshot(&display, ["-id", &id], &xwd) {
-                if xvfb::TRACES
-                    .iter()
-                    .all(|&c| xvfb::count_near(&image, c, 16) > 100)
-                {
-                    break;
-                }
-            }
-            assert!(start.elapsed() < WAIT, "no live traces within {WAIT:?}");
-        }
+        live_traces(
+            &mut s,
+            &display,
+            &parent,
+            &xwd,
+            "the live traces on opening",
+        );
         let drawn = start.elapsed();
         eprintln!(
             "editor opening: create + set_parent + show {calls:?}, window mapped {mapped:?}, \
@@ -282,8 +301,8 @@ fn cpu_cost_with_the_editor_closed_and_open() {
         .map(|i| (0, Ev::On(100 + i, 0, 36 + 2 * i as i16, 0.8)))
         .collect();
     s.render(block, block, &notes);
-    // This thread plays the host's audio thread, at real-time priority where allowed (as a
-    // host's audio thread runs: JACK's default is SCHED_FIFO 70-ish; 80 here).
+    // This thread plays the host's audio thread, at real-time priority where allowed, as a
+    // host's audio thread runs.
     let realtime = realtime_priority();
     eprintln!(
         "audio thread: {}",
@@ -378,20 +397,7 @@ fn the_editor_draws_at_twice_the_scale() {
     });
     let out = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR"));
     let xwd = out.join("editor-200.xwd");
-    let id = parent.child().expect("the editor's window").to_string();
-    let start = Instant::now();
-    let picture = loop {
-        let (_, _) = s.render(512, 512, &[]);
-        if let Some(image) = xvfb::screenshot(&display, ["-id", &id], &xwd) {
-            if xvfb::TRACES
-                .iter()
-                .all(|&c| xvfb::count_near(&image, c, 16) > 100)
-            {
-                break image;
-            }
-        }
-        assert!(start.elapsed() < WAIT, "no live traces at 200 %");
-    };
+    let picture = live_traces(&mut s, &display, &parent, &xwd, "the live traces at 200 %");
     assert_eq!(
         (picture.width, picture.height),
         (at_2.width as usize, at_2.height as usize)
