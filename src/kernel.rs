@@ -183,11 +183,7 @@ impl ModeBank {
     /// `Σ w_j·E_j·s_j[n−1]`.
     #[inline(always)]
     pub fn history(&self, k: &ConductionKernel, decay: &[f64; MODES]) -> f64 {
-        let mut acc = 0.0;
-        for j in 0..MODES {
-            acc += k.w[j] * decay[j] * self.s[j];
-        }
-        acc
+        self.history_weighted(&k.w, decay)
     }
 
     /// History part of the flux with explicit node weights (the disc kernel):
