@@ -39,6 +39,15 @@ pub struct StringConfig {
     pub q_torsional: f64,
     /// Torsional waves on or off (off: transverse waves only).
     pub torsion: bool,
+    /// Cutoff (Hz) of the high-frequency loss at each end: a fourth-order Butterworth lowpass on
+    /// every reflection ([`crate::reflection::BandLimit`]). Default
+    /// [`crate::reflection::BAND_LIMIT_HZ`] \[E\]. The ends of a real string are not points
+    /// (the bridge's crown and the nut or finger pad are a few millimetres wide, the bow hair
+    /// ribbon about 10 mm), so reflections and bowing do not resolve the shortest wavelengths;
+    /// physics.md §3.3 band-limits every reflection for the same reason, to make the motion
+    /// the same at every internal rate. Set at or above 1.3× the highest partial whose decay
+    /// should keep the set Q: its loss below that is divided out of the constant-Q fit.
+    pub band_limit_hz: f64,
 }
 
 impl Default for StringConfig {
@@ -53,6 +62,7 @@ impl Default for StringConfig {
             torsional_impedance_kg_per_s: 1.8,
             q_torsional: 45.0,
             torsion: true,
+            band_limit_hz: crate::reflection::BAND_LIMIT_HZ,
         }
     }
 }
@@ -111,6 +121,7 @@ impl StringConfig {
             1000.0,
         )?;
         check_range("string.q_torsional", self.q_torsional, 2.0, 1e5)?;
+        check_range("string.band_limit_hz", self.band_limit_hz, 2_000.0, 1e6)?;
         Ok(())
     }
 }

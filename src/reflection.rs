@@ -1,12 +1,17 @@
 //! Reflection filters of one string segment (bow → termination → bow): constant-Q loss and
 //! stiff-string dispersion (`physics.md` §3.3, "real-time alternative").
 //!
-//! - **Loss**: a one-pole lowpass `b0/(1 − p·z⁻¹)` whose magnitude matches the constant-Q target
-//!   `|L(ω)| = exp(−ω·τ/(2Q))` (τ = round-trip time) at two harmonics of the loop, [`LOSS_FIT_LOW`]
-//!   and [`LOSS_FIT_HIGH`] times f0. These anchors spread the unavoidable error of a one-pole
-//!   (its log-magnitude is quadratic, the target linear in ω) evenly over harmonics 1–20: the
-//!   decay Q of every mode there stays within about ×0.65–×1.5 of the set Q (measured in
-//!   `tests/string.rs`). The DC gain is clamped below 1, so the filter is passive.
+//! - **Loss** ([`design_constant_q`]): [`LOSS_SECTIONS`] first-order shelves fitted so that the
+//!   loss per round trip is `ω·τ_g(ω)/(2Q)` nepers (τ_g the segment's round-trip group delay)
+//!   from the loop fundamental to [`LOSS_FIT_MAX_HZ`], with the band limit's own loss divided out.
+//!   Measured on the plucked cello D (`tests/string.rs`, work in progress on branch
+//!   `constant-q`): Q 474–548 over partials 1–60 at 96 and 192 kHz, 432–515 at 48 kHz, with the
+//!   top partials (57–60) still the worst; the ±10 % bound is not yet met everywhere. The
+//!   minimum-phase loss sharpens upper partials (partial 8: +6.2 cents measured against +3.0
+//!   from stiffness alone), as Kramers–Kronig requires of a causal frequency-dependent loss; not
+//!   yet compensated nor reflected in the stiffness test. The old two-anchor one-pole
+//!   ([`design_loss`]) is kept for the plugin's sympathetic strings only (its Q is ×0.65–×1.3
+//!   of the set value at harmonics 1–12, and falls to a quarter of it by harmonic 50).
 //! - **Dispersion**: a cascade of [`DISPERSION_STAGES`] identical first-order allpasses with
 //!   coefficient `a ≤ 0`, whose phase delay falls with frequency like the stiff string's,
 //!   `τ(ω) = 2ℓ·k(ω)/ω` with `m·ω² = T·k² + EI·k⁴`. `a` is solved by bisection so that the
@@ -119,6 +124,24 @@ pub fn stiff_phase_delay_s(
     2.0 * length_m * k / w_rad_s
 }
 
+/// Round-trip group delay (s) of a stiff string segment (as [`stiff_phase_delay_s`]):
+/// `2ℓ·dk/dω` with `dk/dω = m·ω/(T·k + 2·EI·k³)` \[D\]. The constant-Q loss per round trip is
+/// `ω·τ_g(ω)/(2Q)` (physics.md §3.3): a stiff string's upper partials travel faster and meet
+/// the ends more often.
+pub fn stiff_group_delay_s(
+    w_rad_s: f64,
+    length_m: f64,
+    tension_n: f64,
+    mass_kg_per_m: f64,
+    ei_n_m2: f64,
+) -> f64 {
+    let w2 = w_rad_s * w_rad_s;
+    let ei = ei_n_m2.max(0.0);
+    let s = (tension_n * tension_n + 4.0 * ei * mass_kg_per_m * w2).sqrt();
+    let k = (2.0 * mass_kg_per_m * w2 / (tension_n + s)).sqrt();
+    2.0 * length_m * mass_kg_per_m * w_rad_s / (tension_n * k + 2.0 * ei * k * k * k)
+}
+
 /// Phase delay (samples) of one first-order allpass `(a + z⁻¹)/(1 + a·z⁻¹)` at `w` rad/sample.
 pub fn allpass_phase_delay(a: f64, w: f64) -> f64 {
     1.0 - 2.0 * (a * w.sin()).atan2(1.0 + a * w.cos()) / w
@@ -149,57 +172,97 @@ pub fn design_dispersion(drop_samples: f64, w0: f64, wd: f64) -> f64 {
     0.5 * (lo + hi)
 }
 
-/// Band limit of every reflection (Hz): a rate-independent smoothing of the reflection
-/// functions, like the Gaussian roll-off `exp(−(f/10 kHz)²)` of `physics.md` §3.3 \[E\]. It
-/// makes the string's response the same at every internal rate, so runs at different rates
-/// converge to the same motion.
-pub const BAND_LIMIT_HZ: f64 = 10_000.0;
+/// Default cutoff (Hz) of the high-frequency loss at each end of the string
+/// ([`crate::config::StringConfig::band_limit_hz`]): a fourth-order Butterworth lowpass on every
+/// reflection, −3 dB at the cutoff, −0.17 dB at harmonic 60 of the cello D (8.8 kHz), −24 dB
+/// per octave above \[E\]. It keeps the string's response the same at every internal rate (what
+/// lies above it is gone after a few reflections), and its loss below the fitted band is
+/// divided out of the constant-Q fit ([`design_constant_q`]), so the decay Q of harmonics 1–60
+/// is unchanged by it.
+pub const BAND_LIMIT_HZ: f64 = 14_000.0;
 
-/// A critically damped two-pole lowpass, `1/(1 + s/ωc)²` by the bilinear transform with the
-/// cutoff prewarped: its magnitude `1/(1 + (f/fc)²)` (−6 dB at fc) is nearly the same at every
-/// sample rate.
+/// Q factors of the two biquads of a fourth-order Butterworth lowpass, 1/(2·cos(π/8)) and
+/// 1/(2·cos(3π/8)).
+const BUTTERWORTH4_Q: [f64; 2] = [0.541_196_100_146_197, 1.306_562_964_876_376_6];
+
+/// One biquad `(b0 + b1·z⁻¹ + b2·z⁻²)/(1 + a1·z⁻¹ + a2·z⁻²)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Biquad {
+    /// Feed-forward coefficients.
+    pub b: [f64; 3],
+    /// Feedback coefficients a1, a2.
+    pub a: [f64; 2],
+}
+
+impl Biquad {
+    /// Response at `w` rad/sample, as (re, im).
+    fn response(&self, w: f64) -> (f64, f64) {
+        let (c1, s1, c2, s2) = (w.cos(), w.sin(), (2.0 * w).cos(), (2.0 * w).sin());
+        let (nr, ni) = (
+            self.b[0] + self.b[1] * c1 + self.b[2] * c2,
+            -self.b[1] * s1 - self.b[2] * s2,
+        );
+        let (dr, di) = (
+            1.0 + self.a[0] * c1 + self.a[1] * c2,
+            -self.a[0] * s1 - self.a[1] * s2,
+        );
+        let d2 = dr * dr + di * di;
+        ((nr * dr + ni * di) / d2, (ni * dr - nr * di) / d2)
+    }
+}
+
+/// The band limit of every reflection: a fourth-order Butterworth lowpass (two biquads) by the
+/// bilinear transform with the cutoff prewarped, so its magnitude `1/sqrt(1 + (f/fc)⁸)` is
+/// nearly the same at every sample rate.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BandLimit {
-    /// Gain of each first-order section, K/(1+K).
-    pub g: f64,
-    /// Pole of each section, (1−K)/(1+K).
-    pub p: f64,
+    /// The two sections.
+    pub sections: [Biquad; 2],
 }
 
 impl BandLimit {
     /// The band limit for cutoff `fc_hz` at `fs_hz` (cutoffs at or above 0.45·fs are capped).
     pub fn new(fc_hz: f64, fs_hz: f64) -> Self {
         let k = (PI * fc_hz.min(0.45 * fs_hz) / fs_hz).tan();
+        let section = |q: f64| {
+            let norm = 1.0 / (1.0 + k / q + k * k);
+            let b0 = k * k * norm;
+            Biquad {
+                b: [b0, 2.0 * b0, b0],
+                a: [2.0 * (k * k - 1.0) * norm, (1.0 - k / q + k * k) * norm],
+            }
+        };
         Self {
-            g: k / (1.0 + k),
-            p: (1.0 - k) / (1.0 + k),
+            sections: BUTTERWORTH4_Q.map(section),
         }
     }
     /// |H(e^{iω})| at `w` rad/sample.
     pub fn magnitude(&self, w: f64) -> f64 {
-        let (re, im) = self.section(w);
-        re * re + im * im
+        self.sections
+            .iter()
+            .map(|s| {
+                let (re, im) = s.response(w);
+                (re * re + im * im).sqrt()
+            })
+            .product()
     }
     /// Phase delay (samples) at `w` rad/sample (w > 0).
     pub fn phase_delay(&self, w: f64) -> f64 {
-        let (re, im) = self.section(w);
-        -2.0 * im.atan2(re) / w
-    }
-    /// Response of one section, `g·(1 + e^{−iω})/(1 − p·e^{−iω})`, as (re, im).
-    fn section(&self, w: f64) -> (f64, f64) {
-        let (c, s) = (w.cos(), w.sin());
-        let (nr, ni) = (self.g * (1.0 + c), -self.g * s);
-        let (dr, di) = (1.0 - self.p * c, self.p * s);
-        let d2 = dr * dr + di * di;
-        ((nr * dr + ni * di) / d2, (ni * dr - nr * di) / d2)
+        self.sections
+            .iter()
+            .map(|s| {
+                let (re, im) = s.response(w);
+                -im.atan2(re) / w
+            })
+            .sum()
     }
 }
 
 /// State of a [`BandLimit`].
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct BandLimitState {
-    x1: [f64; 2],
-    y1: [f64; 2],
+    x: [[f64; 2]; 2],
+    y: [[f64; 2]; 2],
 }
 
 impl BandLimitState {
@@ -207,9 +270,263 @@ impl BandLimitState {
     #[inline(always)]
     pub fn tick(&mut self, c: &BandLimit, mut x: f64) -> f64 {
         for s in 0..2 {
-            let y = c.g * (x + self.x1[s]) + c.p * self.y1[s];
-            self.x1[s] = x;
-            self.y1[s] = y;
+            let q = &c.sections[s];
+            let y = q.b[0] * x + q.b[1] * self.x[s][0] + q.b[2] * self.x[s][1]
+                - q.a[0] * self.y[s][0]
+                - q.a[1] * self.y[s][1];
+            self.x[s] = [x, self.x[s][0]];
+            self.y[s] = [y, self.y[s][0]];
+            x = y;
+        }
+        x
+    }
+
+    /// Flushes tiny states to zero (call at least every 64 samples).
+    pub fn flush_states(&mut self) {
+        self.x = self.x.map(|v| v.map(crate::flush));
+        self.y = self.y.map(|v| v.map(crate::flush));
+    }
+
+    /// Adds the state of a second run of the same filter: the filter is linear, so the sum is
+    /// the state after the sum of both inputs (a pluck's waves joining the motion, [`crate::pluck`]).
+    pub fn add_state(&mut self, other: &Self) {
+        for s in 0..2 {
+            for i in 0..2 {
+                self.x[s][i] += other.x[s][i];
+                self.y[s][i] += other.y[s][i];
+            }
+        }
+    }
+}
+
+/// First-order sections of the constant-Q loss ([`design_constant_q`]).
+pub const LOSS_SECTIONS: usize = 4;
+/// Frequencies (log-spaced) at which the constant-Q loss is fitted.
+pub const LOSS_FIT_POINTS: usize = 32;
+/// Top of the constant-Q fit (Hz): above partial 60 of the cello D (9.65 kHz with its
+/// stiffness); capped at
+/// 0.4·fs.
+pub const LOSS_FIT_MAX_HZ: f64 = 10_000.0;
+/// Gauss–Newton iterations of the constant-Q fit.
+const LOSS_FIT_ITERATIONS: usize = 6;
+
+/// One first-order shelf `g·(1 − z·z⁻¹)/(1 − p·z⁻¹)` with `z ≤ p`, `g = (1 − p)/(1 − z)`: unit
+/// gain at DC, falling monotonically to `g·(1 + z)/(1 + p)` at Nyquist, so it is passive.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Shelf {
+    /// Gain.
+    pub g: f64,
+    /// Zero.
+    pub z: f64,
+    /// Pole.
+    pub p: f64,
+}
+
+impl Shelf {
+    fn new(p: f64, z: f64) -> Self {
+        Self {
+            g: (1.0 - p) / (1.0 - z),
+            z,
+            p,
+        }
+    }
+}
+
+/// A constant-Q loss: [`LOSS_SECTIONS`] shelves in cascade ([`design_constant_q`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ConstantQLoss {
+    /// The sections.
+    pub sections: [Shelf; LOSS_SECTIONS],
+}
+
+impl Default for ConstantQLoss {
+    fn default() -> Self {
+        Self {
+            sections: [Shelf {
+                g: 1.0,
+                z: 0.0,
+                p: 0.0,
+            }; LOSS_SECTIONS],
+        }
+    }
+}
+
+/// Loss (nepers, −ln|H|) of a DC-normalised shelf with pole `p` and zero `z` at cos ω = `c`.
+#[inline]
+fn shelf_nepers(p: f64, z: f64, c: f64) -> f64 {
+    0.5 * ((1.0 - 2.0 * p * c + p * p).ln() - (1.0 - 2.0 * z * c + z * z).ln())
+        + ((1.0 - z) / (1.0 - p)).ln()
+}
+
+/// d(shelf_nepers)/dz.
+#[inline]
+fn shelf_nepers_dz(z: f64, c: f64) -> f64 {
+    -(z - c) / (1.0 - 2.0 * z * c + z * z) - 1.0 / (1.0 - z)
+}
+
+impl ConstantQLoss {
+    /// |H(e^{iω})| at `w` rad/sample.
+    pub fn magnitude(&self, w: f64) -> f64 {
+        let c = w.cos();
+        let nepers: f64 = self
+            .sections
+            .iter()
+            .map(|s| shelf_nepers(s.p, s.z, c))
+            .sum();
+        let dc: f64 = self
+            .sections
+            .iter()
+            .map(|s| s.g * (1.0 - s.z) / (1.0 - s.p))
+            .product();
+        dc * (-nepers).exp()
+    }
+    /// Phase delay (samples) at `w` rad/sample (w > 0).
+    pub fn phase_delay(&self, w: f64) -> f64 {
+        let (c, s) = (w.cos(), w.sin());
+        self.sections
+            .iter()
+            .map(|q| ((q.p * s).atan2(1.0 - q.p * c) - (q.z * s).atan2(1.0 - q.z * c)) / w)
+            .sum()
+    }
+}
+
+/// A constant-Q loss fitted to `target(w)` (nepers, −ln|H|, at `w` rad/sample) between the
+/// loop fundamental `f_lo_hz` and [`LOSS_FIT_MAX_HZ`], at sample rate `fs_hz`.
+///
+/// The log-magnitude of a constant-Q loss is linear in frequency, `ω·τ/(2Q)`; a rational filter
+/// matches it only over a band. [`LOSS_SECTIONS`] shelves with poles at corners spread
+/// geometrically over the band each add a smooth step of loss; their zeros are fitted by
+/// Gauss–Newton (a linear solve from the lossless start, then refinements with step halving) to
+/// minimise the relative error `(loss − target)/reference(w)` at [`LOSS_FIT_POINTS`] log-spaced
+/// frequencies. Each shelf keeps `z ≤ p`, so the cascade is passive; its DC gain is `1 − 1e-9`.
+/// No allocation; a few tens of µs.
+pub fn design_constant_q(
+    target: impl Fn(f64) -> f64,
+    reference: impl Fn(f64) -> f64,
+    f_lo_hz: f64,
+    fs_hz: f64,
+) -> ConstantQLoss {
+    const K: usize = LOSS_SECTIONS;
+    const M: usize = LOSS_FIT_POINTS;
+    let w_lo = (2.0 * PI * f_lo_hz / fs_hz).min(0.8 * PI);
+    let w_hi =
+        (2.0 * PI * LOSS_FIT_MAX_HZ.min(0.4 * fs_hz) / fs_hz).max((2.0 * w_lo).min(0.9 * PI));
+    let mut cosw = [0.0; M];
+    let mut goal = [0.0; M];
+    let mut weight = [0.0; M];
+    for m in 0..M {
+        let w = w_lo * (w_hi / w_lo).powf(m as f64 / (M - 1) as f64);
+        cosw[m] = w.cos();
+        goal[m] = target(w).max(0.0);
+        weight[m] = 1.0 / reference(w).max(1e-12);
+    }
+    // Corners from half the lowest fitted frequency to twice the highest (capped below Nyquist).
+    let (c_lo, c_hi) = (0.5 * w_lo, (2.0 * w_hi).min(0.95 * PI));
+    let mut p = [0.0; K];
+    for (k, p) in p.iter_mut().enumerate() {
+        let wc = c_lo * (c_hi / c_lo).powf(k as f64 / (K - 1) as f64);
+        *p = (-wc).exp();
+    }
+    let mut z = p;
+    let cost = |z: &[f64; K]| -> f64 {
+        (0..M)
+            .map(|m| {
+                let l: f64 = (0..K).map(|k| shelf_nepers(p[k], z[k], cosw[m])).sum();
+                ((l - goal[m]) * weight[m]).powi(2)
+            })
+            .sum()
+    };
+    let mut current = cost(&z);
+    for _ in 0..LOSS_FIT_ITERATIONS {
+        let mut a = [[0.0; K]; K];
+        let mut b = [0.0; K];
+        for m in 0..M {
+            let mut j = [0.0; K];
+            let mut l = 0.0;
+            for k in 0..K {
+                l += shelf_nepers(p[k], z[k], cosw[m]);
+                j[k] = shelf_nepers_dz(z[k], cosw[m]) * weight[m];
+            }
+            let r = (goal[m] - l) * weight[m];
+            for i in 0..K {
+                b[i] += j[i] * r;
+                for k in 0..K {
+                    a[i][k] += j[i] * j[k];
+                }
+            }
+        }
+        let Some(step) = solve(a, b) else { break };
+        let mut scale = 1.0;
+        let mut improved = false;
+        for _ in 0..6 {
+            let trial: [f64; K] =
+                core::array::from_fn(|k| (z[k] + scale * step[k]).clamp(-0.95, p[k]));
+            let c = cost(&trial);
+            if c < current {
+                z = trial;
+                current = c;
+                improved = true;
+                break;
+            }
+            scale *= 0.5;
+        }
+        if !improved {
+            break;
+        }
+    }
+    let mut sections: [Shelf; K] = core::array::from_fn(|k| Shelf::new(p[k], z[k]));
+    sections[0].g *= 1.0 - 1e-9;
+    ConstantQLoss { sections }
+}
+
+/// Solves `a·x = b` (Gaussian elimination, partial pivoting); `None` if singular.
+fn solve<const K: usize>(mut a: [[f64; K]; K], mut b: [f64; K]) -> Option<[f64; K]> {
+    let scale = (0..K).map(|i| a[i][i].abs()).fold(0.0, f64::max);
+    if !(scale > 0.0) {
+        return None;
+    }
+    for (i, row) in a.iter_mut().enumerate() {
+        row[i] += 1e-12 * scale;
+    }
+    for i in 0..K {
+        let piv = (i..K).max_by(|&r, &s| a[r][i].abs().total_cmp(&a[s][i].abs()))?;
+        a.swap(i, piv);
+        b.swap(i, piv);
+        if a[i][i].abs() < 1e-300 {
+            return None;
+        }
+        for r in i + 1..K {
+            let f = a[r][i] / a[i][i];
+            for c in i..K {
+                a[r][c] -= f * a[i][c];
+            }
+            b[r] -= f * b[i];
+        }
+    }
+    let mut x = [0.0; K];
+    for i in (0..K).rev() {
+        let s: f64 = (i + 1..K).map(|c| a[i][c] * x[c]).sum();
+        x[i] = (b[i] - s) / a[i][i];
+    }
+    Some(x)
+}
+
+/// State of a [`ConstantQLoss`].
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ConstantQLossState {
+    x1: [f64; LOSS_SECTIONS],
+    y1: [f64; LOSS_SECTIONS],
+}
+
+impl ConstantQLossState {
+    /// Filters one sample.
+    #[inline(always)]
+    pub fn tick(&mut self, c: &ConstantQLoss, mut x: f64) -> f64 {
+        for k in 0..LOSS_SECTIONS {
+            let s = &c.sections[k];
+            let y = s.g * (x - s.z * self.x1[k]) + s.p * self.y1[k];
+            self.x1[k] = x;
+            self.y1[k] = y;
             x = y;
         }
         x
@@ -221,12 +538,11 @@ impl BandLimitState {
         self.y1 = self.y1.map(crate::flush);
     }
 
-    /// Adds the state of a second run of the same filter: the filter is linear, so the sum is
-    /// the state after the sum of both inputs (a pluck's waves joining the motion, [`crate::pluck`]).
+    /// Adds the state of a second run of the same filter (see [`BandLimitState::add_state`]).
     pub fn add_state(&mut self, other: &Self) {
-        for s in 0..2 {
-            self.x1[s] += other.x1[s];
-            self.y1[s] += other.y1[s];
+        for k in 0..LOSS_SECTIONS {
+            self.x1[k] += other.x1[k];
+            self.y1[k] += other.y1[k];
         }
     }
 }

@@ -24,8 +24,8 @@ use crate::config::{StringConfig, BETA_MAX, F0_MIN_HZ};
 use crate::delay::{DelayLine, Tap, MIN_DELAY_SAMPLES};
 use crate::pluck::{Pluck, PluckShape, PluckWaves, PLUCK_MIN_WIDTH_SAMPLES};
 use crate::reflection::{
-    allpass_phase_delay, design_dispersion, design_loss, stiff_phase_delay_s, AllpassCascade,
-    BandLimit, BandLimitState, OnePole, OnePoleState, BAND_LIMIT_HZ, DISPERSION_FIT_HZ,
+    allpass_phase_delay, design_constant_q, design_dispersion, stiff_phase_delay_s, AllpassCascade,
+    BandLimit, BandLimitState, ConstantQLoss, ConstantQLossState, DISPERSION_FIT_HZ,
     DISPERSION_STAGES,
 };
 use std::f64::consts::PI;
@@ -51,8 +51,8 @@ pub struct Segment {
     line: DelayLine,
     delay_samples: f64,
     tap: Tap,
-    loss: OnePole,
-    loss_state: OnePoleState,
+    loss: ConstantQLoss,
+    loss_state: ConstantQLossState,
     dispersion_coeff: f64,
     dispersion: AllpassCascade,
     band: BandLimitState,
@@ -65,8 +65,8 @@ impl Segment {
             line: DelayLine::new(max_delay_samples + CAPACITY_MARGIN_SAMPLES),
             delay_samples: MIN_DELAY_SAMPLES,
             tap: Tap::default(),
-            loss: OnePole::default(),
-            loss_state: OnePoleState::default(),
+            loss: ConstantQLoss::default(),
+            loss_state: ConstantQLossState::default(),
             dispersion_coeff: 0.0,
             dispersion: AllpassCascade::default(),
             band: BandLimitState::default(),
@@ -104,9 +104,14 @@ impl Segment {
         for age in 1..=oldest {
             self.line.add_at(age, wave(total - age as f64));
         }
-        let slowest = band
-            .p
-            .max(self.loss.p)
+        let band_pole = band
+            .sections
+            .iter()
+            .map(|s| s.a[1].max(0.0).sqrt())
+            .fold(0.0, f64::max);
+        let loss_pole = self.loss.sections.iter().map(|s| s.p).fold(0.0, f64::max);
+        let slowest = band_pole
+            .max(loss_pole)
             .max(self.dispersion_coeff.abs())
             .clamp(1e-3, 1.0 - 1e-12);
         let tail = 2.0 * PRIMING_DECAY.ln() / slowest.ln();
@@ -114,7 +119,7 @@ impl Segment {
             ((self.filter_delay_samples.max(0.0) + tail).ceil() as usize).min(PRIMING_MAX_SAMPLES);
         let (mut b, mut l, mut d) = (
             BandLimitState::default(),
-            OnePoleState::default(),
+            ConstantQLossState::default(),
             AllpassCascade::default(),
         );
         for m in (1..=priming).rev() {
@@ -156,13 +161,13 @@ impl Segment {
 
     fn clear(&mut self) {
         self.line.clear();
-        self.loss_state = OnePoleState::default();
+        self.loss_state = ConstantQLossState::default();
         self.dispersion = AllpassCascade::default();
         self.band = BandLimitState::default();
     }
 
     /// Loss filter coefficients.
-    pub fn loss(&self) -> OnePole {
+    pub fn loss(&self) -> ConstantQLoss {
         self.loss
     }
 
@@ -200,6 +205,34 @@ impl Incoming {
     pub fn v_history(&self) -> f64 {
         self.v_in_bridge + self.v_in_finger + self.w_in_bridge + self.w_in_finger
     }
+}
+
+/// The constant-Q losses of a bridge-side segment and its finger-side partner, loop fundamental
+/// `f0_hz`: each segment's loss is `ω·τ_g(ω)/(2Q)` nepers per round trip (τ_g its round-trip
+/// group delay in samples, `bridge_group(w)`, `finger_group(w)`), the band limit's loss at its
+/// end divided out. Where
+/// the bridge segment is too short to hold its band limit's loss (near the top of the fit at
+/// small β), the excess, and the bridge fit's residual, come off the finger segment's loss, so
+/// that the loop, and with it every mode of the free string, keeps the set Q.
+fn design_pair(
+    band: &BandLimit,
+    bridge_group: impl Fn(f64) -> f64,
+    finger_group: impl Fn(f64) -> f64,
+    q: f64,
+    f0_hz: f64,
+    fs: f64,
+) -> (ConstantQLoss, ConstantQLoss) {
+    let end = |w: f64| -band.magnitude(w).ln();
+    let bridge_nepers = |w: f64| w * bridge_group(w) / (2.0 * q);
+    let finger_nepers = |w: f64| w * finger_group(w) / (2.0 * q);
+    let bridge = design_constant_q(|w| bridge_nepers(w) - end(w), bridge_nepers, f0_hz, fs);
+    let finger = design_constant_q(
+        |w| bridge_nepers(w) + finger_nepers(w) - 2.0 * end(w) + bridge.magnitude(w).ln(),
+        finger_nepers,
+        f0_hz,
+        fs,
+    );
+    (bridge, finger)
 }
 
 /// The four segments and the tuning logic.
@@ -243,7 +276,7 @@ impl Waveguide {
             q_torsional: string.q_torsional,
             torsion_ratio: ratio,
             torsion: string.torsion,
-            band: BandLimit::new(BAND_LIMIT_HZ, fs),
+            band: BandLimit::new(string.band_limit_hz, fs),
             bridge: Segment::new(longest * BETA_MAX),
             finger: Segment::new(longest),
             tors_bridge: Segment::new(if string.torsion {
@@ -275,10 +308,10 @@ impl Waveguide {
         self.min_bridge_samples =
             MIN_DELAY_SAMPLES + BRIDGE_FILTER_ALLOWANCE_SAMPLES + self.band.phase_delay(w0);
         let beta = self.feasible_beta(beta, loop_samples);
-        for (seg, fraction) in [(&mut self.bridge, beta), (&mut self.finger, 1.0 - beta)] {
-            let total = fraction * loop_samples;
-            let band = self.band;
-            seg.loss = design_loss(total / fs, self.q, f0_hz, fs, |w| band.magnitude(w));
+        let band = self.band;
+        let stages = DISPERSION_STAGES as f64;
+        let mut coeffs = [0.0; 2];
+        for (a, fraction) in coeffs.iter_mut().zip([beta, 1.0 - beta]) {
             let length = fraction * stopped_length;
             let p = |w: f64| {
                 stiff_phase_delay_s(
@@ -289,20 +322,40 @@ impl Waveguide {
                     self.ei_n_m2,
                 ) * fs
             };
-            let mut a = if self.ei_n_m2 > 0.0 && wd > 1.5 * w0 {
+            *a = if self.ei_n_m2 > 0.0 && wd > 1.5 * w0 {
                 design_dispersion(p(w0) - p(wd), w0, wd)
             } else {
                 0.0
             };
+        }
+        // Each segment's round-trip group delay (samples) with its band limit and allpass: the
+        // loss per round trip that gives every mode the set Q is ω·τ_g(ω)/(2Q).
+        let group = |total: f64, a: f64, w: f64| {
+            let fixed = |w: f64| band.phase_delay(w) + stages * allpass_phase_delay(a, w);
+            let dw = 1e-4 * w;
+            let slope = ((w + dw) * fixed(w + dw) - (w - dw) * fixed(w - dw)) / (2.0 * dw);
+            total - fixed(w0) + slope
+        };
+        let (tb, tf) = (beta * loop_samples, (1.0 - beta) * loop_samples);
+        let (ab, af) = (coeffs[0], coeffs[1]);
+        let (bridge_loss, finger_loss) = design_pair(
+            &band,
+            |w| group(tb, ab, w),
+            |w| group(tf, af, w),
+            self.q,
+            f0_hz,
+            fs,
+        );
+        self.bridge.loss = bridge_loss;
+        self.finger.loss = finger_loss;
+        for (seg, (total, mut a)) in [(&mut self.bridge, (tb, ab)), (&mut self.finger, (tf, af))] {
             let loss_delay = seg.loss.phase_delay(w0);
-            let stages = DISPERSION_STAGES as f64;
-            let fixed_delay = loss_delay + self.band.phase_delay(w0);
+            let fixed_delay = loss_delay + band.phase_delay(w0);
             if total - fixed_delay - stages * allpass_phase_delay(a, w0) < MIN_DELAY_SAMPLES {
                 a = 0.0; // too short for its dispersion: degrade to a dispersionless segment
             }
             seg.dispersion_coeff = a;
-            seg.filter_delay_samples = loss_delay
-                + self.band.phase_delay(w0)
+            seg.filter_delay_samples = fixed_delay
                 + if a != 0.0 {
                     stages * allpass_phase_delay(a, w0)
                 } else {
@@ -311,13 +364,26 @@ impl Waveguide {
         }
         if self.torsion {
             let ft = f0_hz / self.torsion_ratio;
-            for (seg, fraction) in [
-                (&mut self.tors_bridge, beta),
-                (&mut self.tors_finger, 1.0 - beta),
-            ] {
-                let total = fraction * loop_samples * self.torsion_ratio;
-                let band = self.band;
-                seg.loss = design_loss(total / fs, self.q_torsional, ft, fs, |w| band.magnitude(w));
+            let torsional_loop = loop_samples * self.torsion_ratio;
+            let (tb, tf) = (beta * torsional_loop, (1.0 - beta) * torsional_loop);
+            let group = |total: f64, w: f64| {
+                let dw = 1e-4 * w;
+                let slope = ((w + dw) * band.phase_delay(w + dw)
+                    - (w - dw) * band.phase_delay(w - dw))
+                    / (2.0 * dw);
+                total - band.phase_delay(2.0 * PI * ft / fs) + slope
+            };
+            let (bridge_loss, finger_loss) = design_pair(
+                &band,
+                |w| group(tb, w),
+                |w| group(tf, w),
+                self.q_torsional,
+                ft,
+                fs,
+            );
+            self.tors_bridge.loss = bridge_loss;
+            self.tors_finger.loss = finger_loss;
+            for seg in [&mut self.tors_bridge, &mut self.tors_finger] {
                 let wt = 2.0 * PI * ft / fs;
                 seg.filter_delay_samples = seg.loss.phase_delay(wt) + band.phase_delay(wt);
             }

@@ -5,7 +5,7 @@ mod common;
 
 use common::{cents, dtft_magnitude, peak_frequency};
 use rosin::reflection::design_loss;
-use rosin::{BowedString, Controls, Voice, VoiceConfig};
+use rosin::{BowedString, Controls, Quality, Voice, VoiceConfig};
 use std::f64::consts::PI;
 
 /// A plucked (impulse-excited), unbowed string at the host rate.
@@ -62,22 +62,71 @@ fn measured_q(x: &[f64], fs: f64, f_n: f64, t1: f64, t2: f64, len: f64) -> f64 {
     PI * f_n / sigma
 }
 
-#[test]
-fn transverse_damping_is_approximately_constant_q() {
+/// The measured decay Q of partial `n` (1-based) of a plucked string at host 48 kHz and internal
+/// `quality`: each partial is found near its stiff-string frequency and its amplitude compared in
+/// two Hann windows about its own decay time τ_n = Q/(π·f_n) long, 2τ_n apart.
+fn partial_qs(quality: Quality, partials: usize) -> Vec<(usize, f64, f64)> {
     let fs = 48_000.0;
     let (f0, beta) = (146.8, 0.13);
-    let x = pluck_voice(fs, f0, beta, 3.0);
+    let config = VoiceConfig {
+        quality: Some(quality),
+        ..VoiceConfig::default()
+    };
+    let mut v = Voice::new(&config, fs).unwrap();
+    assert_eq!(v.internal_rate_hz(), quality.target_rate_hz());
+    v.set_controls(&Controls {
+        f0_hz: f0,
+        beta,
+        ..Controls::default()
+    });
+    v.excite(0.01);
+    let mut out = vec![0.0f32; (2.2 * fs) as usize];
+    v.process(&mut out);
+    let x: Vec<f64> = out.iter().map(|&x| x as f64).collect();
+    let s = &config.string;
+    let b = PI * PI * s.bending_stiffness_n_m2 / (s.tension_n() * s.length_m * s.length_m);
+    let q_set = s.q_transverse;
+    (1..=partials)
+        .map(|n| {
+            let nf = n as f64;
+            let guess = nf * f0 * ((1.0 + b * nf * nf) / (1.0 + b)).sqrt();
+            let f_n = peak_frequency(&x[2400..2400 + 9600], fs, guess, 0.25 * f0);
+            let tau = q_set / (PI * f_n);
+            let len = tau.clamp(0.03, 0.5);
+            let gap = (2.0 * tau).clamp(0.03, 1.2);
+            (n, f_n, measured_q(&x, fs, f_n, 0.05, 0.05 + gap, len))
+        })
+        .collect()
+}
+
+/// Constant Q (physics.md §3.3): every partial from 1 to 60 of the cello D decays with the set Q
+/// within ±10 % at 48, 96 and 192 kHz internal.
+#[test]
+fn transverse_damping_is_constant_q_to_partial_60_at_every_rate() {
     let q_set = VoiceConfig::default().string.q_transverse;
-    for n in 1..=12 {
-        // Partials are slightly sharp from stiffness: find each one.
-        let f_n = peak_frequency(&x[4800..], fs, n as f64 * f0, 0.01 * n as f64 * f0 + 1.0);
-        let q = measured_q(&x, fs, f_n, 0.2, 1.7, 0.8);
-        eprintln!("partial {n}: {f_n:.2} Hz, Q = {q:.0}");
-        assert!(
-            q > 0.6 * q_set && q < 1.7 * q_set,
-            "partial {n}: Q {q:.0} vs set {q_set}"
+    let mut failures = Vec::new();
+    for quality in [Quality::Draft, Quality::Normal, Quality::High] {
+        let qs = partial_qs(quality, 60);
+        let (lo, hi) = qs
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(lo, hi), &(_, _, q)| {
+                (lo.min(q), hi.max(q))
+            });
+        eprintln!(
+            "{:.0} kHz: Q {lo:.0}–{hi:.0} over partials 1–60",
+            quality.target_rate_hz() / 1e3
         );
+        for &(n, f_n, q) in &qs {
+            eprintln!("  partial {n}: {f_n:.2} Hz, Q = {q:.0}");
+            if (q / q_set - 1.0).abs() > 0.10 {
+                failures.push(format!(
+                    "{:.0} kHz partial {n} ({f_n:.0} Hz): Q {q:.0}",
+                    quality.target_rate_hz() / 1e3
+                ));
+            }
+        }
     }
+    assert!(failures.is_empty(), "set Q {q_set}: {failures:?}");
 }
 
 #[test]
