@@ -63,7 +63,7 @@ fn measured_q(x: &[f64], fs: f64, f_n: f64, t1: f64, t2: f64, len: f64) -> f64 {
 }
 
 /// The measured decay Q of partial `n` (1-based) of a plucked string at host 48 kHz and internal
-/// `quality`: each partial is found near its stiff-string frequency and its amplitude compared in
+/// `quality`: each partial is tracked from the two below it and its amplitude compared in
 /// two Hann windows about its own decay time τ_n = Q/(π·f_n) long, 2τ_n apart.
 fn partial_qs(quality: Quality, partials: usize) -> Vec<(usize, f64, f64)> {
     let fs = 48_000.0;
@@ -83,18 +83,33 @@ fn partial_qs(quality: Quality, partials: usize) -> Vec<(usize, f64, f64)> {
     let mut out = vec![0.0f32; (2.2 * fs) as usize];
     v.process(&mut out);
     let x: Vec<f64> = out.iter().map(|&x| x as f64).collect();
-    let s = &config.string;
-    let b = PI * PI * s.bending_stiffness_n_m2 / (s.tension_n() * s.length_m * s.length_m);
-    let q_set = s.q_transverse;
-    (1..=partials)
-        .map(|n| {
-            let nf = n as f64;
-            let guess = nf * f0 * ((1.0 + b * nf * nf) / (1.0 + b)).sqrt();
-            let f_n = peak_frequency(&x[2400..2400 + 9600], fs, guess, 0.25 * f0);
+    let q_set = config.string.q_transverse;
+    // The partials are tracked one by one, each searched for within a third of the last
+    // spacing of where the previous two place it: the model's upper partials are not where
+    // the continuous stiff-string formula puts them (the four-allpass dispersion follows the
+    // stiff string only up to its fit frequency, DISPERSION_FIT_HZ), and a fixed window about
+    // that formula lands between partials above about partial 34. Frequencies from 0.5 s.
+    let spectrum = &x[2400..2400 + 24_000];
+    let mut found: Vec<f64> = Vec::with_capacity(partials);
+    for _ in 0..partials {
+        let (guess, halfwidth) = match found.len() {
+            0 => (f0, 0.1 * f0),
+            1 => (2.0 * found[0], 0.2 * f0),
+            k => {
+                let spacing = found[k - 1] - found[k - 2];
+                (found[k - 1] + spacing, spacing / 3.0)
+            }
+        };
+        found.push(peak_frequency(spectrum, fs, guess, halfwidth));
+    }
+    found
+        .iter()
+        .enumerate()
+        .map(|(i, &f_n)| {
             let tau = q_set / (PI * f_n);
             let len = tau.clamp(0.03, 0.5);
             let gap = (2.0 * tau).clamp(0.03, 1.2);
-            (n, f_n, measured_q(&x, fs, f_n, 0.05, 0.05 + gap, len))
+            (i + 1, f_n, measured_q(&x, fs, f_n, 0.05, 0.05 + gap, len))
         })
         .collect()
 }
