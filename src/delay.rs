@@ -32,6 +32,19 @@ impl Default for Tap {
     }
 }
 
+impl Tap {
+    /// |H(e^{iω})| of the interpolator at `w` rad/sample: third-order Lagrange loses a little at
+    /// high frequencies away from integer delays (at a fraction of ½, 4 % at 0.38·π).
+    pub fn magnitude(&self, w: f64) -> f64 {
+        let (mut re, mut im) = (0.0, 0.0);
+        for (k, h) in self.h.iter().enumerate() {
+            re += h * (w * k as f64).cos();
+            im -= h * (w * k as f64).sin();
+        }
+        (re * re + im * im).sqrt()
+    }
+}
+
 /// A ring buffer of past samples.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DelayLine {

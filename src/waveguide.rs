@@ -214,20 +214,37 @@ impl Incoming {
 /// the bridge segment is too short to hold its band limit's loss (near the top of the fit at
 /// small β), the excess, and the bridge fit's residual, come off the finger segment's loss, so
 /// that the loop, and with it every mode of the free string, keeps the set Q.
+#[allow(clippy::too_many_arguments)]
 fn design_pair(
     band: &BandLimit,
     bridge_group: impl Fn(f64) -> f64,
     finger_group: impl Fn(f64) -> f64,
+    taps: Option<(Tap, Tap)>,
     q: f64,
     f0_hz: f64,
     fs: f64,
 ) -> (ConstantQLoss, ConstantQLoss) {
     let end = |w: f64| -band.magnitude(w).ln();
+    // The delay lines' Lagrange interpolators lose a little at high frequencies (a few per
+    // cent at 9 kHz at 48 kHz, nothing that matters at 96 kHz and above): divided out too.
+    let tap_loss = |w: f64| match taps {
+        Some((b, f)) => (-b.magnitude(w).ln(), -f.magnitude(w).ln()),
+        None => (0.0, 0.0),
+    };
     let bridge_nepers = |w: f64| w * bridge_group(w) / (2.0 * q);
     let finger_nepers = |w: f64| w * finger_group(w) / (2.0 * q);
-    let bridge = design_constant_q(|w| bridge_nepers(w) - end(w), bridge_nepers, f0_hz, fs);
+    let bridge = design_constant_q(
+        |w| bridge_nepers(w) - end(w) - tap_loss(w).0,
+        bridge_nepers,
+        f0_hz,
+        fs,
+    );
     let finger = design_constant_q(
-        |w| bridge_nepers(w) + finger_nepers(w) - 2.0 * end(w) + bridge.magnitude(w).ln(),
+        |w| {
+            let (tb, tf) = tap_loss(w);
+            bridge_nepers(w) + finger_nepers(w) - 2.0 * end(w) - tb - tf
+                + bridge.magnitude(w).ln()
+        },
         finger_nepers,
         f0_hz,
         fs,
@@ -338,29 +355,45 @@ impl Waveguide {
         };
         let (tb, tf) = (beta * loop_samples, (1.0 - beta) * loop_samples);
         let (ab, af) = (coeffs[0], coeffs[1]);
-        let (bridge_loss, finger_loss) = design_pair(
-            &band,
-            |w| group(tb, ab, w),
-            |w| group(tf, af, w),
-            self.q,
-            f0_hz,
-            fs,
-        );
-        self.bridge.loss = bridge_loss;
-        self.finger.loss = finger_loss;
-        for (seg, (total, mut a)) in [(&mut self.bridge, (tb, ab)), (&mut self.finger, (tf, af))] {
-            let loss_delay = seg.loss.phase_delay(w0);
-            let fixed_delay = loss_delay + band.phase_delay(w0);
-            if total - fixed_delay - stages * allpass_phase_delay(a, w0) < MIN_DELAY_SAMPLES {
-                a = 0.0; // too short for its dispersion: degrade to a dispersionless segment
+        // Two passes: the first places the delay lines' read positions, whose interpolators'
+        // loss the second divides out (the loss filters' delay at f0 hardly changes between the
+        // passes, so neither do the read positions).
+        let mut taps = None;
+        for _ in 0..2 {
+            let (bridge_loss, finger_loss) = design_pair(
+                &band,
+                |w| group(tb, ab, w),
+                |w| group(tf, af, w),
+                taps,
+                self.q,
+                f0_hz,
+                fs,
+            );
+            self.bridge.loss = bridge_loss;
+            self.finger.loss = finger_loss;
+            for (seg, (total, mut a)) in
+                [(&mut self.bridge, (tb, ab)), (&mut self.finger, (tf, af))]
+            {
+                let loss_delay = seg.loss.phase_delay(w0);
+                let fixed_delay = loss_delay + band.phase_delay(w0);
+                if total - fixed_delay - stages * allpass_phase_delay(a, w0) < MIN_DELAY_SAMPLES {
+                    a = 0.0; // too short for its dispersion: degrade to a dispersionless segment
+                }
+                seg.dispersion_coeff = a;
+                seg.filter_delay_samples = fixed_delay
+                    + if a != 0.0 {
+                        stages * allpass_phase_delay(a, w0)
+                    } else {
+                        0.0
+                    };
             }
-            seg.dispersion_coeff = a;
-            seg.filter_delay_samples = fixed_delay
-                + if a != 0.0 {
-                    stages * allpass_phase_delay(a, w0)
-                } else {
-                    0.0
-                };
+            let tap = |seg: &Segment, total: f64| {
+                seg.line.tap(
+                    (total - seg.filter_delay_samples)
+                        .clamp(MIN_DELAY_SAMPLES, seg.line.max_delay()),
+                )
+            };
+            taps = Some((tap(&self.bridge, tb), tap(&self.finger, tf)));
         }
         if self.torsion {
             let ft = f0_hz / self.torsion_ratio;
@@ -377,6 +410,7 @@ impl Waveguide {
                 &band,
                 |w| group(tb, w),
                 |w| group(tf, w),
+                None,
                 self.q_torsional,
                 ft,
                 fs,
