@@ -300,7 +300,7 @@ impl BandLimitState {
 }
 
 /// First-order sections of the constant-Q loss ([`design_constant_q`]).
-pub const LOSS_SECTIONS: usize = 4;
+pub const LOSS_SECTIONS: usize = 5;
 /// Frequencies (log-spaced) at which the constant-Q loss is fitted.
 pub const LOSS_FIT_POINTS: usize = 32;
 /// Top of the constant-Q fit (Hz): above partial 60 of the cello D (9.65 kHz with its
