@@ -4,7 +4,7 @@
 mod common;
 
 use common::{cents, dtft_magnitude, peak_frequency};
-use rosin::reflection::design_loss;
+use rosin::reflection::{design_loss, BandLimit};
 use rosin::{BowedString, Controls, Quality, Voice, VoiceConfig};
 use std::f64::consts::PI;
 
@@ -182,26 +182,62 @@ fn loss_filters_are_passive() {
     }
 }
 
+/// The shift (cents) of a partial at `f_hz` from the loss and band-limit filters' own phase:
+/// both are causal and frequency-dependent, so their phase delay changes with frequency
+/// (Kramers–Kronig), and the tuning accounts for it at the fundamental only. The rising loss
+/// shortens the loop's phase delay at high frequencies (upper partials sharp, about
+/// 1731·ln(n)/(πQ) cents for an ideal constant-Q loss); the band limit lengthens it a little.
+/// Computed from the filters the waveguide designs for the plucked D at `internal_rate`.
+fn filter_dispersion_cents(config: &VoiceConfig, internal_rate: f64, f1: f64, f_hz: f64) -> f64 {
+    let mut s = BowedString::new(config, internal_rate).unwrap();
+    s.set_controls(&Controls {
+        f0_hz: f1,
+        beta: 0.13,
+        ..Controls::default()
+    });
+    s.tick();
+    let band = BandLimit::new(config.string.band_limit_hz, internal_rate);
+    let delay = |f: f64| {
+        let w = 2.0 * PI * f / internal_rate;
+        s.waveguide().segments()[..2]
+            .iter()
+            .map(|seg| seg.loss().phase_delay(w) + band.phase_delay(w))
+            .sum::<f64>()
+    };
+    let loop_samples = internal_rate / f1;
+    -1200.0 * (1.0 + (delay(f_hz) - delay(f1)) / loop_samples).log2()
+}
+
+/// Stiffness sharpens the upper partials as the stiff string does (physics.md §3.3), on top
+/// of the small sharpening the causal loss itself brings (kept: a real string's damping is
+/// causal too, and its partials carry the same shift; see [`filter_dispersion_cents`]).
 #[test]
 fn bending_stiffness_makes_upper_partials_sharp() {
     // Inharmonicity B = π²·EI/(T·L²) ≈ 5.6e-5: partial n sharp by ≈ 1731·(n²−1)·B/2 cents.
     let fs = 96_000.0;
     let f0 = 146.8;
+    let config = VoiceConfig::default();
+    let rate = Voice::new(&config, fs).unwrap().internal_rate_hz();
     let x = pluck_voice(fs, f0, 0.13, 1.5);
-    let s = VoiceConfig::default().string;
+    let s = &config.string;
     let b = PI * PI * s.bending_stiffness_n_m2 / (s.tension_n() * s.length_m * s.length_m);
     let f1 = peak_frequency(&x[9600..], fs, f0, 2.0);
     for &n in &[8usize, 12] {
-        let f_n = peak_frequency(&x[9600..], fs, n as f64 * f1, 0.01 * n as f64 * f1);
-        let measured = cents(f_n, n as f64 * f1);
-        let theory = 1200.0 * ((1.0 + b * (n * n) as f64) / (1.0 + b)).sqrt().log2();
-        eprintln!("partial {n}: {measured:+.2} cents (stiff-string theory {theory:+.2})");
+        let nf = n as f64;
+        let f_n = peak_frequency(&x[9600..], fs, nf * f1, 0.01 * nf * f1);
+        let measured = cents(f_n, nf * f1);
+        let stiff = 1200.0 * ((1.0 + b * nf * nf) / (1.0 + b)).sqrt().log2();
+        let filters = filter_dispersion_cents(&config, rate, f1, f_n);
+        let theory = stiff + filters;
+        eprintln!(
+            "partial {n}: {measured:+.2} cents (stiff string {stiff:+.2}, filters {filters:+.2})"
+        );
         assert!(
-            measured > 0.5 * theory && measured < 1.5 * theory,
+            measured > stiff + filters - 0.5 * stiff && measured < theory + 0.5 * stiff,
             "partial {n}: {measured:+.2} vs {theory:+.2} cents"
         );
     }
-    // Without stiffness the partials are harmonic.
+    // Without stiffness the partials are harmonic but for the filters' own shift.
     let mut config = VoiceConfig::default();
     config.string.bending_stiffness_n_m2 = 0.0;
     let mut v = Voice::new(&config, fs).unwrap();
@@ -216,10 +252,12 @@ fn bending_stiffness_makes_upper_partials_sharp() {
     let y: Vec<f64> = out.iter().map(|&x| x as f64).collect();
     let f1 = peak_frequency(&y[9600..], fs, f0, 2.0);
     let f12 = peak_frequency(&y[9600..], fs, 12.0 * f1, 0.01 * 12.0 * f1);
+    let filters = filter_dispersion_cents(&config, rate, f1, f12);
+    let measured = cents(f12, 12.0 * f1);
+    eprintln!("EI = 0, partial 12: {measured:+.2} cents (filters {filters:+.2})");
     assert!(
-        cents(f12, 12.0 * f1).abs() < 1.0,
-        "EI = 0 gives {:+.2} cents",
-        cents(f12, 12.0 * f1)
+        (measured - filters).abs() < 1.0,
+        "EI = 0 gives {measured:+.2} cents, the filters {filters:+.2}"
     );
 }
 
