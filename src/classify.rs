@@ -57,11 +57,12 @@
 //!   does: the two reflections a corner meets in a period are each band-limited
 //!   ([`crate::reflection::BandLimit`] at [`crate::reflection::BAND_LIMIT_HZ`]), and
 //!   [`loss_rounding_periods`] measures the 10–90 % rise time of a step through both, at the
-//!   run's rate, as a fraction of the period. With physics.md §3.3's 10 kHz (a critically damped
-//!   two-pole lowpass per reflection, four real poles in all) it is 4.936/(2π·10 kHz) = 78.6 µs,
-//!   the 10 % and 90 % points of the Erlang-4 distribution (1.745 and 6.681 time constants):
-//!   0.0115 P0 at 146.8 Hz. The constant-Q loss adds a Lorentzian spread of only P0/(2Q) =
-//!   0.001 P0 at Q = 500 and is left out.
+//!   run's rate, as a fraction of the period. With the default 14 kHz band limit (a
+//!   fourth-order Butterworth per reflection, [`crate::config::StringConfig::band_limit_hz`];
+//!   physics.md §3.3's 10 kHz two-pole filter before) it is 35 µs at 192 kHz and above, 37 µs
+//!   at 96 kHz and 45 µs at 48 kHz (the bilinear transform's phase warping at 0.29·fs): 0.0052,
+//!   0.0055 and 0.0066 P0 at 146.8 Hz. The constant-Q loss adds a Lorentzian spread of only
+//!   P0/(2Q) = 0.001 P0 at Q = 500 and is left out.
 //! - **Upper bound 3β + w_L.** The friction law rounds the corner further (the thermal model
 //!   more than the friction curve, W03 Figs. 2–3): its edges get a width w beyond the losses'.
 //!   While w ≤ β the edges do not overlap and the slip has a plateau at the full step H = v_b/β.
@@ -72,8 +73,9 @@
 //!   no longer a corner but a slow swell (an under-bowed string slides for 0.955 of the period at
 //!   β = 0.03, at about v_b, resting under the bow while a pulse circulates; for 0.87–0.90 at
 //!   β = 0.265). With the losses' w_L on top, a
-//!   Helmholtz slip lasts at most 3β + w_L of the period (with the 10 kHz band limit, 3.58β at
-//!   β = 0.02 and 3.12β at β = 0.1 for the cello D; the thermal model's slips measure 1.2–2.2β).
+//!   Helmholtz slip lasts at most 3β + w_L of the period (with the 14 kHz band limit at 96 kHz,
+//!   3.27β at β = 0.02 and 3.05β at β = 0.1 for the cello D; the thermal model's slips measure
+//!   1.2–2.2β).
 //! - **Lower bound β/2.** A slip shorter than βP0 ends before the corner is back: the string
 //!   slid faster than the Helmholtz plateau and was recaptured early. The mean sliding speed of
 //!   a slip of fraction s is exactly v_b/s (the bow-point velocity averages to zero over a
@@ -147,8 +149,8 @@ pub const REFLECTIONS_PER_PERIOD: usize = 2;
 
 /// The corner rounding w_L of the string's losses, in periods: the 10–90 % rise time of a unit
 /// step through the band limits of the [`REFLECTIONS_PER_PERIOD`] reflections a corner meets in
-/// one period ([`crate::reflection::BandLimit`] at [`crate::reflection::BAND_LIMIT_HZ`], at the
-/// run's rate `period_samples · f0_hz`), divided by the period. Computed from the filter itself
+/// one period ([`crate::reflection::BandLimit`] at the default
+/// [`crate::reflection::BAND_LIMIT_HZ`], at the run's rate `period_samples · f0_hz`), divided by the period. Computed from the filter itself
 /// (crossings interpolated between samples); capped at one period.
 pub fn loss_rounding_periods(period_samples: f64, f0_hz: f64) -> f64 {
     use crate::reflection::{BandLimit, BandLimitState, BAND_LIMIT_HZ};

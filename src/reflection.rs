@@ -4,14 +4,19 @@
 //! - **Loss** ([`design_constant_q`]): [`LOSS_SECTIONS`] first-order shelves fitted so that the
 //!   loss per round trip is `ω·τ_g(ω)/(2Q)` nepers (τ_g the segment's round-trip group delay)
 //!   from the loop fundamental to [`LOSS_FIT_MAX_HZ`], with the band limit's own loss divided out.
-//!   Measured on the plucked cello D (`tests/string.rs`, work in progress on branch
-//!   `constant-q`): Q 474–548 over partials 1–60 at 96 and 192 kHz, 432–515 at 48 kHz, with the
-//!   top partials (57–60) still the worst; the ±10 % bound is not yet met everywhere. The
-//!   minimum-phase loss sharpens upper partials (partial 8: +6.2 cents measured against +3.0
-//!   from stiffness alone), as Kramers–Kronig requires of a causal frequency-dependent loss; not
-//!   yet compensated nor reflected in the stiffness test. The old two-anchor one-pole
-//!   ([`design_loss`]) is kept for the plugin's sympathetic strings only (its Q is ×0.65–×1.3
-//!   of the set value at harmonics 1–12, and falls to a quarter of it by harmonic 50).
+//!   The delay lines' Lagrange interpolators' loss at the read positions of the design is
+//!   divided out too (two design passes; it matters at 48 kHz only, 4 % per pass at 9 kHz).
+//!   Measured on the plucked cello D (`tests/string.rs`, set Q 500, partials tracked one by
+//!   one): Q 495–505 at 48 kHz, 494–515 at 96 kHz, 493–517 at 192 kHz over partials 1–60
+//!   (146.8 Hz–9.17 kHz). The minimum-phase loss sharpens upper partials, as Kramers–Kronig
+//!   requires of any causal frequency-dependent loss (an ideal constant-Q loss: about
+//!   1731·ln(n)/(πQ) cents at partial n): +2.35 cents at partial 8 and +2.8 at partial 12 from
+//!   the designed loss and band-limit filters. It is kept, not compensated: a real string's
+//!   damping is causal and its partials carry the same shift, and the stiffness allpass models
+//!   `EI` alone. The test expects stiffness plus this shift, computed from the filters. The old
+//!   two-anchor one-pole ([`design_loss`]) is kept for the plugin's sympathetic strings only
+//!   (its Q is ×0.65–×1.3 of the set value at harmonics 1–12, and falls to a quarter of it by
+//!   harmonic 50).
 //! - **Dispersion**: a cascade of [`DISPERSION_STAGES`] identical first-order allpasses with
 //!   coefficient `a ≤ 0`, whose phase delay falls with frequency like the stiff string's,
 //!   `τ(ω) = 2ℓ·k(ω)/ω` with `m·ω² = T·k² + EI·k⁴`. `a` is solved by bisection so that the
@@ -174,7 +179,7 @@ pub fn design_dispersion(drop_samples: f64, w0: f64, wd: f64) -> f64 {
 
 /// Default cutoff (Hz) of the high-frequency loss at each end of the string
 /// ([`crate::config::StringConfig::band_limit_hz`]): a fourth-order Butterworth lowpass on every
-/// reflection, −3 dB at the cutoff, −0.17 dB at harmonic 60 of the cello D (8.8 kHz), −24 dB
+/// reflection, −3 dB at the cutoff, −0.15 dB at harmonic 60 of the cello D (9.2 kHz), −24 dB
 /// per octave above \[E\]. It keeps the string's response the same at every internal rate (what
 /// lies above it is gone after a few reflections), and its loss below the fitted band is
 /// divided out of the constant-Q fit ([`design_constant_q`]), so the decay Q of harmonics 1–60
@@ -303,9 +308,8 @@ impl BandLimitState {
 pub const LOSS_SECTIONS: usize = 5;
 /// Frequencies (log-spaced) at which the constant-Q loss is fitted.
 pub const LOSS_FIT_POINTS: usize = 32;
-/// Top of the constant-Q fit (Hz): above partial 60 of the cello D (9.65 kHz with its
-/// stiffness); capped at
-/// 0.4·fs.
+/// Top of the constant-Q fit (Hz): above partial 60 of the cello D (9.17 kHz in the model);
+/// capped at 0.4·fs.
 pub const LOSS_FIT_MAX_HZ: f64 = 10_000.0;
 /// Gauss–Newton iterations of the constant-Q fit.
 const LOSS_FIT_ITERATIONS: usize = 6;

@@ -4,7 +4,7 @@
 //! Four segments, each a round trip from the bow to a termination and back: transverse bridge
 //! side (βL) and finger side ((1−β)L), and the same two for torsional waves, whose delays are
 //! shorter by `c/c_t`. Each segment is a fractional delay, a band limit
-//! ([`BAND_LIMIT_HZ`]), a constant-Q loss filter, (transverse only) a stiffness dispersion
+//! ([`crate::config::StringConfig::band_limit_hz`]), a constant-Q loss filter, (transverse only) a stiffness dispersion
 //! allpass, and the sign inversion of a rigid end.
 //!
 //! Tuning: the loop (bridge + finger round trips) has phase delay exactly `fs/f0` samples at f0,
