@@ -242,8 +242,7 @@ fn design_pair(
     let finger = design_constant_q(
         |w| {
             let (tb, tf) = tap_loss(w);
-            bridge_nepers(w) + finger_nepers(w) - 2.0 * end(w) - tb - tf
-                + bridge.magnitude(w).ln()
+            bridge_nepers(w) + finger_nepers(w) - 2.0 * end(w) - tb - tf + bridge.magnitude(w).ln()
         },
         finger_nepers,
         f0_hz,
