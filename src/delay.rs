@@ -36,10 +36,14 @@ impl Tap {
     /// |H(e^{iω})| of the interpolator at `w` rad/sample: third-order Lagrange loses a little at
     /// high frequencies away from integer delays (at a fraction of ½, 4 % at 0.38·π).
     pub fn magnitude(&self, w: f64) -> f64 {
+        self.magnitude_at(&crate::reflection::Harmonics::of(w))
+    }
+    /// [`Tap::magnitude`] at the frequency of `h`.
+    pub fn magnitude_at(&self, h: &crate::reflection::Harmonics) -> f64 {
         let (mut re, mut im) = (0.0, 0.0);
-        for (k, h) in self.h.iter().enumerate() {
-            re += h * (w * k as f64).cos();
-            im -= h * (w * k as f64).sin();
+        for (k, c) in self.h.iter().enumerate() {
+            re += c * h.cos[k];
+            im -= c * h.sin[k];
         }
         (re * re + im * im).sqrt()
     }

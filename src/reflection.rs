@@ -202,7 +202,11 @@ pub struct Biquad {
 impl Biquad {
     /// Response at `w` rad/sample, as (re, im).
     fn response(&self, w: f64) -> (f64, f64) {
-        let (c1, s1, c2, s2) = (w.cos(), w.sin(), (2.0 * w).cos(), (2.0 * w).sin());
+        self.response_at(&Harmonics::of(w))
+    }
+    /// Response at the frequency of `h`, as (re, im).
+    fn response_at(&self, h: &Harmonics) -> (f64, f64) {
+        let (c1, s1, c2, s2) = (h.cos[1], h.sin[1], h.cos[2], h.sin[2]);
         let (nr, ni) = (
             self.b[0] + self.b[1] * c1 + self.b[2] * c2,
             -self.b[1] * s1 - self.b[2] * s2,
@@ -214,6 +218,54 @@ impl Biquad {
         let d2 = dr * dr + di * di;
         ((nr * dr + ni * di) / d2, (ni * dr - nr * di) / d2)
     }
+    /// Group delay (samples) at the frequency of `h`: Re(Σk·c_k·e^{−ikω} / Σc_k·e^{−ikω}) of
+    /// the numerator less that of the denominator.
+    fn group_delay_at(&self, h: &Harmonics) -> f64 {
+        let tau = |c: [f64; 3]| {
+            let (mut re, mut im, mut kre, mut kim) = (0.0, 0.0, 0.0, 0.0);
+            for (k, &ck) in c.iter().enumerate() {
+                re += ck * h.cos[k];
+                im -= ck * h.sin[k];
+                kre += k as f64 * ck * h.cos[k];
+                kim -= k as f64 * ck * h.sin[k];
+            }
+            (kre * re + kim * im) / (re * re + im * im)
+        };
+        tau(self.b) - tau([1.0, self.a[0], self.a[1]])
+    }
+}
+
+/// cos(kω) and sin(kω) for k = 0..3 at one frequency ω (rad/sample): what the design needs to
+/// evaluate its filters there without a trigonometric call per filter.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Harmonics {
+    /// The frequency (rad/sample).
+    pub w: f64,
+    /// cos(kω).
+    pub cos: [f64; 4],
+    /// sin(kω).
+    pub sin: [f64; 4],
+}
+
+impl Harmonics {
+    /// At `w` rad/sample: one sin/cos, the rest by the angle-addition recurrence.
+    pub fn of(w: f64) -> Self {
+        let (s1, c1) = w.sin_cos();
+        let mut cos = [1.0, c1, 0.0, 0.0];
+        let mut sin = [0.0, s1, 0.0, 0.0];
+        for k in 2..4 {
+            cos[k] = cos[k - 1] * c1 - sin[k - 1] * s1;
+            sin[k] = sin[k - 1] * c1 + cos[k - 1] * s1;
+        }
+        Self { w, cos, sin }
+    }
+}
+
+/// Group delay (samples) of one first-order allpass `(a + z⁻¹)/(1 + a·z⁻¹)` at cos ω = `c`:
+/// (1 − a²)/(1 + 2a·cos ω + a²).
+#[inline]
+pub fn allpass_group_delay(a: f64, c: f64) -> f64 {
+    (1.0 - a * a) / (1.0 + 2.0 * a * c + a * a)
 }
 
 /// The band limit of every reflection: a fourth-order Butterworth lowpass (two biquads) by the
@@ -260,6 +312,22 @@ impl BandLimit {
                 -im.atan2(re) / w
             })
             .sum()
+    }
+    /// Loss (nepers, −ln|H|) at the frequency of `h`.
+    pub fn nepers_at(&self, h: &Harmonics) -> f64 {
+        let power: f64 = self
+            .sections
+            .iter()
+            .map(|s| {
+                let (re, im) = s.response_at(h);
+                re * re + im * im
+            })
+            .product();
+        -0.5 * power.ln()
+    }
+    /// Group delay (samples) at the frequency of `h`.
+    pub fn group_delay_at(&self, h: &Harmonics) -> f64 {
+        self.sections.iter().map(|s| s.group_delay_at(h)).sum()
     }
 }
 
@@ -311,8 +379,8 @@ pub const LOSS_FIT_POINTS: usize = 32;
 /// Top of the constant-Q fit (Hz): above partial 60 of the cello D (9.17 kHz in the model);
 /// capped at 0.4·fs.
 pub const LOSS_FIT_MAX_HZ: f64 = 10_000.0;
-/// Gauss–Newton iterations of the constant-Q fit.
-const LOSS_FIT_ITERATIONS: usize = 6;
+/// Gauss–Newton refinements of the constant-Q fit after its first step.
+pub const LOSS_FIT_ITERATIONS: usize = 2;
 
 /// One first-order shelf `g·(1 − z·z⁻¹)/(1 − p·z⁻¹)` with `z ≤ p`, `g = (1 − p)/(1 − z)`: unit
 /// gain at DC, falling monotonically to `g·(1 + z)/(1 + p)` at Nyquist, so it is passive.
@@ -369,6 +437,18 @@ fn shelf_nepers_dz(z: f64, c: f64) -> f64 {
 }
 
 impl ConstantQLoss {
+    /// Loss (nepers, −ln|H|) at cos ω = `c`.
+    pub fn nepers_at(&self, c: f64) -> f64 {
+        // |H|² of each section, multiplied: one logarithm.
+        let power: f64 = self
+            .sections
+            .iter()
+            .map(|s| {
+                s.g * s.g * (1.0 - 2.0 * s.z * c + s.z * s.z) / (1.0 - 2.0 * s.p * c + s.p * s.p)
+            })
+            .product();
+        -0.5 * power.ln()
+    }
     /// |H(e^{iω})| at `w` rad/sample.
     pub fn magnitude(&self, w: f64) -> f64 {
         let c = w.cos();
@@ -394,89 +474,109 @@ impl ConstantQLoss {
     }
 }
 
-/// A constant-Q loss fitted to `target(w)` (nepers, −ln|H|, at `w` rad/sample) between the
-/// loop fundamental `f_lo_hz` and [`LOSS_FIT_MAX_HZ`], at sample rate `fs_hz`.
+/// The frequencies of one constant-Q fit: [`LOSS_FIT_POINTS`] log-spaced from the loop
+/// fundamental `f_lo_hz` to [`LOSS_FIT_MAX_HZ`] (capped at 0.4·fs), with their [`Harmonics`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FitGrid {
+    /// The points.
+    pub points: [Harmonics; LOSS_FIT_POINTS],
+}
+
+impl FitGrid {
+    /// The grid for a loop fundamental `f_lo_hz` at `fs_hz`.
+    pub fn new(f_lo_hz: f64, fs_hz: f64) -> Self {
+        let w_lo = (2.0 * PI * f_lo_hz / fs_hz).min(0.8 * PI);
+        let w_hi =
+            (2.0 * PI * LOSS_FIT_MAX_HZ.min(0.4 * fs_hz) / fs_hz).max((2.0 * w_lo).min(0.9 * PI));
+        let step = (w_hi / w_lo).powf(1.0 / (LOSS_FIT_POINTS - 1) as f64);
+        let mut w = w_lo;
+        let points = core::array::from_fn(|_| {
+            let h = Harmonics::of(w);
+            w *= step;
+            h
+        });
+        Self { points }
+    }
+    /// The lowest and highest points (rad/sample).
+    fn span(&self) -> (f64, f64) {
+        (self.points[0].w, self.points[LOSS_FIT_POINTS - 1].w)
+    }
+}
+
+/// A constant-Q loss fitted to `goal[m]` (nepers, −ln|H|) at the points of `grid`, minimising
+/// the error relative to `reference[m]` (the loss the segment should have before what other
+/// filters take is divided out).
 ///
 /// The log-magnitude of a constant-Q loss is linear in frequency, `ω·τ/(2Q)`; a rational filter
 /// matches it only over a band. [`LOSS_SECTIONS`] shelves with poles at corners spread
 /// geometrically over the band each add a smooth step of loss; their zeros are fitted by
-/// Gauss–Newton (a linear solve from the lossless start, then refinements with step halving) to
-/// minimise the relative error `(loss − target)/reference(w)` at [`LOSS_FIT_POINTS`] log-spaced
-/// frequencies. Each shelf keeps `z ≤ p`, so the cascade is passive; its DC gain is `1 − 1e-9`.
-/// No allocation; a few tens of µs.
+/// Gauss–Newton: the first step, from the lossless start (where the loss is linear in the
+/// zeros), then [`LOSS_FIT_ITERATIONS`] refinements, each kept only if it lowers the error.
+/// Each shelf keeps `z ≤ p`, so the cascade is passive; its DC gain is `1 − 1e-9`. No
+/// allocation and no trigonometric call: about 160 logarithms per refinement.
 pub fn design_constant_q(
-    target: impl Fn(f64) -> f64,
-    reference: impl Fn(f64) -> f64,
-    f_lo_hz: f64,
-    fs_hz: f64,
+    goal: &[f64; LOSS_FIT_POINTS],
+    reference: &[f64; LOSS_FIT_POINTS],
+    grid: &FitGrid,
 ) -> ConstantQLoss {
     const K: usize = LOSS_SECTIONS;
     const M: usize = LOSS_FIT_POINTS;
-    let w_lo = (2.0 * PI * f_lo_hz / fs_hz).min(0.8 * PI);
-    let w_hi =
-        (2.0 * PI * LOSS_FIT_MAX_HZ.min(0.4 * fs_hz) / fs_hz).max((2.0 * w_lo).min(0.9 * PI));
-    let mut cosw = [0.0; M];
-    let mut goal = [0.0; M];
-    let mut weight = [0.0; M];
-    for m in 0..M {
-        let w = w_lo * (w_hi / w_lo).powf(m as f64 / (M - 1) as f64);
-        cosw[m] = w.cos();
-        goal[m] = target(w).max(0.0);
-        weight[m] = 1.0 / reference(w).max(1e-12);
-    }
+    let (w_lo, w_hi) = grid.span();
+    let cosw: [f64; M] = core::array::from_fn(|m| grid.points[m].cos[1]);
+    let goal: [f64; M] = goal.map(|g| g.max(0.0));
+    let weight: [f64; M] = reference.map(|r| 1.0 / r.max(1e-12));
     // Corners from half the lowest fitted frequency to twice the highest (capped below Nyquist).
     let (c_lo, c_hi) = (0.5 * w_lo, (2.0 * w_hi).min(0.95 * PI));
-    let mut p = [0.0; K];
-    for (k, p) in p.iter_mut().enumerate() {
+    let p: [f64; K] = core::array::from_fn(|k| {
         let wc = c_lo * (c_hi / c_lo).powf(k as f64 / (K - 1) as f64);
-        *p = (-wc).exp();
-    }
-    let mut z = p;
-    let cost = |z: &[f64; K]| -> f64 {
-        (0..M)
-            .map(|m| {
-                let l: f64 = (0..K).map(|k| shelf_nepers(p[k], z[k], cosw[m])).sum();
-                ((l - goal[m]) * weight[m]).powi(2)
-            })
-            .sum()
+        (-wc).exp()
+    });
+    // Residuals (weighted) at `z` and their sum of squares.
+    let residuals = |z: &[f64; K]| -> ([f64; M], f64) {
+        // The sections' losses add: one logarithm of their product per point.
+        let dc: f64 = (0..K).map(|k| (1.0 - z[k]) / (1.0 - p[k])).product::<f64>().ln();
+        let mut r = [0.0; M];
+        let mut sum = 0.0;
+        for m in 0..M {
+            let c = cosw[m];
+            let ratio: f64 = (0..K)
+                .map(|k| {
+                    (1.0 - 2.0 * p[k] * c + p[k] * p[k]) / (1.0 - 2.0 * z[k] * c + z[k] * z[k])
+                })
+                .product();
+            let l = 0.5 * ratio.ln() + dc;
+            r[m] = (goal[m] - l) * weight[m];
+            sum += r[m] * r[m];
+        }
+        (r, sum)
     };
-    let mut current = cost(&z);
-    for _ in 0..LOSS_FIT_ITERATIONS {
+    let step = |z: &[f64; K], r: &[f64; M]| -> Option<[f64; K]> {
         let mut a = [[0.0; K]; K];
         let mut b = [0.0; K];
         for m in 0..M {
-            let mut j = [0.0; K];
-            let mut l = 0.0;
-            for k in 0..K {
-                l += shelf_nepers(p[k], z[k], cosw[m]);
-                j[k] = shelf_nepers_dz(z[k], cosw[m]) * weight[m];
-            }
-            let r = (goal[m] - l) * weight[m];
+            let j: [f64; K] =
+                core::array::from_fn(|k| shelf_nepers_dz(z[k], cosw[m]) * weight[m]);
             for i in 0..K {
-                b[i] += j[i] * r;
+                b[i] += j[i] * r[m];
                 for k in 0..K {
                     a[i][k] += j[i] * j[k];
                 }
             }
         }
-        let Some(step) = solve(a, b) else { break };
-        let mut scale = 1.0;
-        let mut improved = false;
-        for _ in 0..6 {
-            let trial: [f64; K] =
-                core::array::from_fn(|k| (z[k] + scale * step[k]).clamp(-0.95, p[k]));
-            let c = cost(&trial);
-            if c < current {
-                z = trial;
-                current = c;
-                improved = true;
-                break;
-            }
-            scale *= 0.5;
-        }
-        if !improved {
+        let dz = solve(a, b)?;
+        Some(core::array::from_fn(|k| (z[k] + dz[k]).clamp(-0.95, p[k])))
+    };
+    // From the lossless start the residuals are the weighted goal itself.
+    let lossless: [f64; M] = core::array::from_fn(|m| goal[m] * weight[m]);
+    let mut z = step(&p, &lossless).unwrap_or(p);
+    let (mut r, mut cost) = residuals(&z);
+    for _ in 0..LOSS_FIT_ITERATIONS {
+        let Some(trial) = step(&z, &r) else { break };
+        let (r_trial, c_trial) = residuals(&trial);
+        if !(c_trial < cost) {
             break;
         }
+        (z, r, cost) = (trial, r_trial, c_trial);
     }
     let mut sections: [Shelf; K] = core::array::from_fn(|k| Shelf::new(p[k], z[k]));
     sections[0].g *= 1.0 - 1e-9;

@@ -24,9 +24,9 @@ use crate::config::{StringConfig, BETA_MAX, F0_MIN_HZ};
 use crate::delay::{DelayLine, Tap, MIN_DELAY_SAMPLES};
 use crate::pluck::{Pluck, PluckShape, PluckWaves, PLUCK_MIN_WIDTH_SAMPLES};
 use crate::reflection::{
-    allpass_phase_delay, design_constant_q, design_dispersion, stiff_phase_delay_s, AllpassCascade,
-    BandLimit, BandLimitState, ConstantQLoss, ConstantQLossState, DISPERSION_FIT_HZ,
-    DISPERSION_STAGES,
+    allpass_group_delay, allpass_phase_delay, design_constant_q, design_dispersion,
+    stiff_phase_delay_s, AllpassCascade, BandLimit, BandLimitState, ConstantQLoss,
+    ConstantQLossState, FitGrid, DISPERSION_FIT_HZ, DISPERSION_STAGES, LOSS_FIT_POINTS,
 };
 use std::f64::consts::PI;
 
@@ -207,47 +207,33 @@ impl Incoming {
     }
 }
 
-/// The constant-Q losses of a bridge-side segment and its finger-side partner, loop fundamental
-/// `f0_hz`: each segment's loss is `ω·τ_g(ω)/(2Q)` nepers per round trip (τ_g its round-trip
-/// group delay in samples, `bridge_group(w)`, `finger_group(w)`), the band limit's loss at its
-/// end divided out. Where
-/// the bridge segment is too short to hold its band limit's loss (near the top of the fit at
+/// The constant-Q losses of a bridge-side segment and its finger-side partner, on the fit
+/// `grid` of the loop fundamental: each segment's loss is `ω·τ_g(ω)/(2Q)` nepers per round trip
+/// (τ_g its round-trip group delay in samples at point m, `bridge_group[m]`, `finger_group[m]`),
+/// the loss at its end (`end[m]`: band limit and the delay line's interpolator) divided out.
+/// Where the bridge segment is too short to hold its end's loss (near the top of the fit at
 /// small β), the excess, and the bridge fit's residual, come off the finger segment's loss, so
 /// that the loop, and with it every mode of the free string, keeps the set Q.
-#[allow(clippy::too_many_arguments)]
 fn design_pair(
-    band: &BandLimit,
-    bridge_group: impl Fn(f64) -> f64,
-    finger_group: impl Fn(f64) -> f64,
-    taps: Option<(Tap, Tap)>,
+    grid: &FitGrid,
+    bridge_group: &[f64; LOSS_FIT_POINTS],
+    finger_group: &[f64; LOSS_FIT_POINTS],
+    end: (&[f64; LOSS_FIT_POINTS], &[f64; LOSS_FIT_POINTS]),
     q: f64,
-    f0_hz: f64,
-    fs: f64,
 ) -> (ConstantQLoss, ConstantQLoss) {
-    let end = |w: f64| -band.magnitude(w).ln();
-    // The delay lines' Lagrange interpolators lose a little at high frequencies (a few per
-    // cent at 9 kHz at 48 kHz, nothing that matters at 96 kHz and above): divided out too.
-    let tap_loss = |w: f64| match taps {
-        Some((b, f)) => (-b.magnitude(w).ln(), -f.magnitude(w).ln()),
-        None => (0.0, 0.0),
+    let nepers = |group: &[f64; LOSS_FIT_POINTS]| -> [f64; LOSS_FIT_POINTS] {
+        core::array::from_fn(|m| grid.points[m].w * group[m] / (2.0 * q))
     };
-    let bridge_nepers = |w: f64| w * bridge_group(w) / (2.0 * q);
-    let finger_nepers = |w: f64| w * finger_group(w) / (2.0 * q);
-    let bridge = design_constant_q(
-        |w| bridge_nepers(w) - end(w) - tap_loss(w).0,
-        bridge_nepers,
-        f0_hz,
-        fs,
-    );
-    let finger = design_constant_q(
-        |w| {
-            let (tb, tf) = tap_loss(w);
-            bridge_nepers(w) + finger_nepers(w) - 2.0 * end(w) - tb - tf + bridge.magnitude(w).ln()
-        },
-        finger_nepers,
-        f0_hz,
-        fs,
-    );
+    let (bridge_nepers, finger_nepers) = (nepers(bridge_group), nepers(finger_group));
+    let goal: [f64; LOSS_FIT_POINTS] = core::array::from_fn(|m| bridge_nepers[m] - end.0[m]);
+    let bridge = design_constant_q(&goal, &bridge_nepers, grid);
+    let goal: [f64; LOSS_FIT_POINTS] = core::array::from_fn(|m| {
+        bridge_nepers[m] + finger_nepers[m]
+            - end.0[m]
+            - end.1[m]
+            - bridge.nepers_at(grid.points[m].cos[1])
+    });
+    let finger = design_constant_q(&goal, &finger_nepers, grid);
     (bridge, finger)
 }
 
@@ -274,6 +260,8 @@ pub struct Waveguide {
     touch_position: Option<f64>,
     touch_ages: Option<(usize, usize)>,
     touch_effective: f64,
+    /// Whether a design has placed the read positions (a first design makes two passes).
+    designed_once: bool,
 }
 
 impl Waveguide {
@@ -307,6 +295,7 @@ impl Waveguide {
             touch_position: None,
             touch_ages: None,
             touch_effective: 0.0,
+            designed_once: false,
         };
         wg.design(string.f0_hz, 0.1);
         wg
@@ -346,27 +335,39 @@ impl Waveguide {
         }
         // Each segment's round-trip group delay (samples) with its band limit and allpass: the
         // loss per round trip that gives every mode the set Q is ω·τ_g(ω)/(2Q).
-        let group = |total: f64, a: f64, w: f64| {
-            let fixed = |w: f64| band.phase_delay(w) + stages * allpass_phase_delay(a, w);
-            let dw = 1e-4 * w;
-            let slope = ((w + dw) * fixed(w + dw) - (w - dw) * fixed(w - dw)) / (2.0 * dw);
-            total - fixed(w0) + slope
-        };
+        let grid = FitGrid::new(f0_hz, fs);
+        let fixed_w0 = |a: f64| band.phase_delay(w0) + stages * allpass_phase_delay(a, w0);
         let (tb, tf) = (beta * loop_samples, (1.0 - beta) * loop_samples);
         let (ab, af) = (coeffs[0], coeffs[1]);
-        // Two passes: the first places the delay lines' read positions, whose interpolators'
-        // loss the second divides out (the loss filters' delay at f0 hardly changes between the
-        // passes, so neither do the read positions).
-        let mut taps = None;
-        for _ in 0..2 {
+        let band_group: [f64; LOSS_FIT_POINTS] =
+            core::array::from_fn(|m| band.group_delay_at(&grid.points[m]));
+        let band_nepers: [f64; LOSS_FIT_POINTS] =
+            core::array::from_fn(|m| band.nepers_at(&grid.points[m]));
+        let group = |total: f64, a: f64| -> [f64; LOSS_FIT_POINTS] {
+            let line = total - fixed_w0(a);
+            core::array::from_fn(|m| {
+                let h = &grid.points[m];
+                line + band_group[m] + stages * allpass_group_delay(a, h.cos[1])
+            })
+        };
+        let (bridge_group, finger_group) = (group(tb, ab), group(tf, af));
+        // The delay lines' Lagrange interpolators lose a little at high frequencies (a few per
+        // cent at 9 kHz at 48 kHz, nothing that matters at 96 kHz and above): divided out too,
+        // at the read positions of the last design (a first design makes two passes to place
+        // them; later designs move them little, as redesigns follow small steps of f0 or β).
+        let passes = if self.designed_once { 1 } else { 2 };
+        self.designed_once = true;
+        for _ in 0..passes {
+            let end = |tap: &Tap| -> [f64; LOSS_FIT_POINTS] {
+                core::array::from_fn(|m| band_nepers[m] - tap.magnitude_at(&grid.points[m]).ln())
+            };
+            let (end_bridge, end_finger) = (end(&self.bridge.tap), end(&self.finger.tap));
             let (bridge_loss, finger_loss) = design_pair(
-                &band,
-                |w| group(tb, ab, w),
-                |w| group(tf, af, w),
-                taps,
+                &grid,
+                &bridge_group,
+                &finger_group,
+                (&end_bridge, &end_finger),
                 self.q,
-                f0_hz,
-                fs,
             );
             self.bridge.loss = bridge_loss;
             self.finger.loss = finger_loss;
@@ -385,39 +386,34 @@ impl Waveguide {
                     } else {
                         0.0
                     };
-            }
-            let tap = |seg: &Segment, total: f64| {
-                seg.line.tap(
+                seg.tap = seg.line.tap(
                     (total - seg.filter_delay_samples)
                         .clamp(MIN_DELAY_SAMPLES, seg.line.max_delay()),
-                )
-            };
-            taps = Some((tap(&self.bridge, tb), tap(&self.finger, tf)));
+                );
+            }
         }
         if self.torsion {
             let ft = f0_hz / self.torsion_ratio;
             let torsional_loop = loop_samples * self.torsion_ratio;
             let (tb, tf) = (beta * torsional_loop, (1.0 - beta) * torsional_loop);
-            let group = |total: f64, w: f64| {
-                let dw = 1e-4 * w;
-                let slope = ((w + dw) * band.phase_delay(w + dw)
-                    - (w - dw) * band.phase_delay(w - dw))
-                    / (2.0 * dw);
-                total - band.phase_delay(2.0 * PI * ft / fs) + slope
+            let wt = 2.0 * PI * ft / fs;
+            let grid = FitGrid::new(ft, fs);
+            let band_nepers: [f64; LOSS_FIT_POINTS] =
+                core::array::from_fn(|m| band.nepers_at(&grid.points[m]));
+            let group = |total: f64| -> [f64; LOSS_FIT_POINTS] {
+                let line = total - band.phase_delay(wt);
+                core::array::from_fn(|m| line + band.group_delay_at(&grid.points[m]))
             };
             let (bridge_loss, finger_loss) = design_pair(
-                &band,
-                |w| group(tb, w),
-                |w| group(tf, w),
-                None,
+                &grid,
+                &group(tb),
+                &group(tf),
+                (&band_nepers, &band_nepers),
                 self.q_torsional,
-                ft,
-                fs,
             );
             self.tors_bridge.loss = bridge_loss;
             self.tors_finger.loss = finger_loss;
             for seg in [&mut self.tors_bridge, &mut self.tors_finger] {
-                let wt = 2.0 * PI * ft / fs;
                 seg.filter_delay_samples = seg.loss.phase_delay(wt) + band.phase_delay(wt);
             }
         }
