@@ -30,6 +30,16 @@ use crate::reflection::{
 };
 use std::f64::consts::PI;
 
+/// The loss filters are fitted again when f0 has moved by more than this fraction since their
+/// last fit (a design for a nearby f0 keeps them and retunes only the delays and the
+/// dispersion): the decay Q of every mode then stays within this fraction of its fitted value,
+/// as a segment's loss per round trip scales with its length. 1 % is 17 cents: vibrato refits
+/// now and then, a slow glide every 17 cents.
+pub const LOSS_REFIT_RELATIVE: f64 = 0.01;
+/// As [`LOSS_REFIT_RELATIVE`], for β: the loop's length, and so its total loss, does not change
+/// with β, only the share of the bridge segment, which the finger segment's fit makes up for.
+pub const LOSS_REFIT_BETA_RELATIVE: f64 = 0.05;
+
 /// Room (samples) kept for the bridge segment's loss-filter delay when β is clamped (the
 /// band-limit delay is added to it).
 pub const BRIDGE_FILTER_ALLOWANCE_SAMPLES: f64 = 1.0;
@@ -60,6 +70,27 @@ pub struct Segment {
 }
 
 impl Segment {
+    /// Sets the filters' delay at the loop fundamental `w0` (rad/sample) for a round trip of
+    /// `total` samples with dispersion coefficient `a` (dropped if the segment is too short to
+    /// hold it), and the read position that goes with it.
+    fn place_filters(&mut self, band: BandLimit, total: f64, mut a: f64, w0: f64) {
+        let stages = DISPERSION_STAGES as f64;
+        let fixed_delay = self.loss.phase_delay(w0) + band.phase_delay(w0);
+        if total - fixed_delay - stages * allpass_phase_delay(a, w0) < MIN_DELAY_SAMPLES {
+            a = 0.0; // too short for its dispersion: degrade to a dispersionless segment
+        }
+        self.dispersion_coeff = a;
+        self.filter_delay_samples = fixed_delay
+            + if a != 0.0 {
+                stages * allpass_phase_delay(a, w0)
+            } else {
+                0.0
+            };
+        self.tap = self
+            .line
+            .tap((total - self.filter_delay_samples).clamp(MIN_DELAY_SAMPLES, self.line.max_delay()));
+    }
+
     fn new(max_delay_samples: f64) -> Self {
         Self {
             line: DelayLine::new(max_delay_samples + CAPACITY_MARGIN_SAMPLES),
@@ -262,6 +293,8 @@ pub struct Waveguide {
     touch_effective: f64,
     /// Whether a design has placed the read positions (a first design makes two passes).
     designed_once: bool,
+    /// The (f0, β) the loss filters were last fitted for.
+    loss_fitted_for: Option<(f64, f64)>,
 }
 
 impl Waveguide {
@@ -296,13 +329,15 @@ impl Waveguide {
             touch_ages: None,
             touch_effective: 0.0,
             designed_once: false,
+            loss_fitted_for: None,
         };
         wg.design(string.f0_hz, 0.1);
         wg
     }
 
     /// Recomputes the filters for fundamental `f0_hz` and bow position `beta`, and sets the delays.
-    /// No allocation; costs a few µs (bisection for the dispersion allpass).
+    /// No allocation. Costs a few µs (bisection for the dispersion allpass), and some tens of µs
+    /// when the loss filters are fitted again ([`LOSS_REFIT_RELATIVE`]).
     pub fn design(&mut self, f0_hz: f64, beta: f64) {
         let fs = self.fs;
         let loop_samples = fs / f0_hz;
@@ -314,7 +349,6 @@ impl Waveguide {
             MIN_DELAY_SAMPLES + BRIDGE_FILTER_ALLOWANCE_SAMPLES + self.band.phase_delay(w0);
         let beta = self.feasible_beta(beta, loop_samples);
         let band = self.band;
-        let stages = DISPERSION_STAGES as f64;
         let mut coeffs = [0.0; 2];
         for (a, fraction) in coeffs.iter_mut().zip([beta, 1.0 - beta]) {
             let length = fraction * stopped_length;
@@ -333,12 +367,49 @@ impl Waveguide {
                 0.0
             };
         }
+        let (tb, tf) = (beta * loop_samples, (1.0 - beta) * loop_samples);
+        let (ab, af) = (coeffs[0], coeffs[1]);
+        // The loss filters are fitted again only when f0 or β has moved enough to matter (see
+        // [`LOSS_REFIT_RELATIVE`]); every design retunes the delays and the dispersion.
+        let refit = match self.loss_fitted_for {
+            Some((f, b)) => {
+                (f0_hz / f - 1.0).abs() > LOSS_REFIT_RELATIVE
+                    || (beta / b - 1.0).abs() > LOSS_REFIT_BETA_RELATIVE
+            }
+            None => true,
+        };
+        if refit {
+            self.loss_fitted_for = Some((f0_hz, beta));
+            self.fit_losses(f0_hz, beta, (ab, af));
+        }
+        for (seg, total, a) in [(&mut self.bridge, tb, ab), (&mut self.finger, tf, af)] {
+            seg.place_filters(band, total, a, w0);
+        }
+        if self.torsion && refit {
+            self.fit_torsional_losses(f0_hz, beta);
+        }
+        if self.torsion {
+            let wt = 2.0 * PI * (f0_hz / self.torsion_ratio) / fs;
+            for seg in [&mut self.tors_bridge, &mut self.tors_finger] {
+                seg.filter_delay_samples = seg.loss.phase_delay(wt) + band.phase_delay(wt);
+            }
+        }
+        self.set_delays(f0_hz, beta);
+    }
+
+    /// Fits the transverse segments' constant-Q losses for `f0_hz` and `beta` (the segments'
+    /// dispersion coefficients `(ab, af)`); see [`design_pair`].
+    fn fit_losses(&mut self, f0_hz: f64, beta: f64, (ab, af): (f64, f64)) {
+        let fs = self.fs;
+        let band = self.band;
+        let stages = DISPERSION_STAGES as f64;
+        let loop_samples = fs / f0_hz;
+        let w0 = 2.0 * PI * f0_hz / fs;
         // Each segment's round-trip group delay (samples) with its band limit and allpass: the
         // loss per round trip that gives every mode the set Q is ω·τ_g(ω)/(2Q).
         let grid = FitGrid::new(f0_hz, fs);
         let fixed_w0 = |a: f64| band.phase_delay(w0) + stages * allpass_phase_delay(a, w0);
         let (tb, tf) = (beta * loop_samples, (1.0 - beta) * loop_samples);
-        let (ab, af) = (coeffs[0], coeffs[1]);
         let band_group: [f64; LOSS_FIT_POINTS] =
             core::array::from_fn(|m| band.group_delay_at(&grid.points[m]));
         let band_nepers: [f64; LOSS_FIT_POINTS] =
@@ -354,7 +425,7 @@ impl Waveguide {
         // The delay lines' Lagrange interpolators lose a little at high frequencies (a few per
         // cent at 9 kHz at 48 kHz, nothing that matters at 96 kHz and above): divided out too,
         // at the read positions of the last design (a first design makes two passes to place
-        // them; later designs move them little, as redesigns follow small steps of f0 or β).
+        // them; later fits follow small steps of f0 or β, which move them little).
         let passes = if self.designed_once { 1 } else { 2 };
         self.designed_once = true;
         for _ in 0..passes {
@@ -371,30 +442,19 @@ impl Waveguide {
             );
             self.bridge.loss = bridge_loss;
             self.finger.loss = finger_loss;
-            for (seg, (total, mut a)) in
-                [(&mut self.bridge, (tb, ab)), (&mut self.finger, (tf, af))]
-            {
-                let loss_delay = seg.loss.phase_delay(w0);
-                let fixed_delay = loss_delay + band.phase_delay(w0);
-                if total - fixed_delay - stages * allpass_phase_delay(a, w0) < MIN_DELAY_SAMPLES {
-                    a = 0.0; // too short for its dispersion: degrade to a dispersionless segment
-                }
-                seg.dispersion_coeff = a;
-                seg.filter_delay_samples = fixed_delay
-                    + if a != 0.0 {
-                        stages * allpass_phase_delay(a, w0)
-                    } else {
-                        0.0
-                    };
-                seg.tap = seg.line.tap(
-                    (total - seg.filter_delay_samples)
-                        .clamp(MIN_DELAY_SAMPLES, seg.line.max_delay()),
-                );
+            for (seg, total, a) in [(&mut self.bridge, tb, ab), (&mut self.finger, tf, af)] {
+                seg.place_filters(band, total, a, w0);
             }
         }
-        if self.torsion {
+    }
+
+    /// Fits the torsional segments' constant-Q losses for `f0_hz` and `beta`.
+    fn fit_torsional_losses(&mut self, f0_hz: f64, beta: f64) {
+        let fs = self.fs;
+        let band = self.band;
+        {
             let ft = f0_hz / self.torsion_ratio;
-            let torsional_loop = loop_samples * self.torsion_ratio;
+            let torsional_loop = fs / f0_hz * self.torsion_ratio;
             let (tb, tf) = (beta * torsional_loop, (1.0 - beta) * torsional_loop);
             let wt = 2.0 * PI * ft / fs;
             let grid = FitGrid::new(ft, fs);
@@ -413,11 +473,7 @@ impl Waveguide {
             );
             self.tors_bridge.loss = bridge_loss;
             self.tors_finger.loss = finger_loss;
-            for seg in [&mut self.tors_bridge, &mut self.tors_finger] {
-                seg.filter_delay_samples = seg.loss.phase_delay(wt) + band.phase_delay(wt);
-            }
         }
-        self.set_delays(f0_hz, beta);
     }
 
     /// Smallest β whose bridge segment fits its filters (see the module docs).
