@@ -295,6 +295,8 @@ pub struct Waveguide {
     designed_once: bool,
     /// The (f0, β) the loss filters were last fitted for.
     loss_fitted_for: Option<(f64, f64)>,
+    /// The string's own f0, designed for at construction and after [`Waveguide::clear`].
+    initial_f0_hz: f64,
 }
 
 impl Waveguide {
@@ -330,6 +332,7 @@ impl Waveguide {
             touch_effective: 0.0,
             designed_once: false,
             loss_fitted_for: None,
+            initial_f0_hz: string.f0_hz,
         };
         wg.design(string.f0_hz, 0.1);
         wg
@@ -659,7 +662,7 @@ impl Waveguide {
         }
     }
 
-    /// Silences the string (keeps the design).
+    /// Silences the string and designs it for its own f0 again, as a new waveguide is.
     pub fn clear(&mut self) {
         for s in [
             &mut self.bridge,
@@ -668,7 +671,13 @@ impl Waveguide {
             &mut self.tors_finger,
         ] {
             s.clear();
+            s.tap = Tap::default();
         }
+        // The loss fit starts from where a new waveguide's does, so that a cleared string
+        // designs exactly as a new one (a fit depends on the read positions of the last).
+        self.designed_once = false;
+        self.loss_fitted_for = None;
+        self.design(self.initial_f0_hz, 0.1);
     }
 
     /// The segments: transverse bridge, transverse finger, torsional bridge, torsional finger.
