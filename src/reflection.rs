@@ -184,11 +184,12 @@ pub fn design_dispersion(drop_samples: f64, w0: f64, wd: f64) -> f64 {
 /// lies above it is gone after a few reflections), and its loss below the fitted band is
 /// divided out of the constant-Q fit ([`design_constant_q`]), so the decay Q of harmonics 1–60
 /// is unchanged by it.
-pub const BAND_LIMIT_HZ: f64 = 14_000.0;
+pub const BAND_LIMIT_HZ: f64 = 12_000.0;
 
-/// Q factors of the two biquads of a fourth-order Butterworth lowpass, 1/(2·cos(π/8)) and
-/// 1/(2·cos(3π/8)).
-const BUTTERWORTH4_Q: [f64; 2] = [0.541_196_100_146_197, 1.306_562_964_876_376_6];
+/// Biquads of the band limit: an eighth-order Butterworth lowpass.
+pub const BAND_SECTIONS: usize = 4;
+/// Q factors of the biquads of an eighth-order Butterworth lowpass, 1/(2·cos((2k+1)π/16)).
+const BUTTERWORTH8_Q: [f64; BAND_SECTIONS] = [0.5097955791041592, 0.6013448869350453, 0.8999762231364156, 2.5629154477415055];
 
 /// One biquad `(b0 + b1·z⁻¹ + b2·z⁻²)/(1 + a1·z⁻¹ + a2·z⁻²)`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -274,7 +275,7 @@ pub fn allpass_group_delay(a: f64, c: f64) -> f64 {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BandLimit {
     /// The two sections.
-    pub sections: [Biquad; 2],
+    pub sections: [Biquad; BAND_SECTIONS],
 }
 
 impl BandLimit {
@@ -290,7 +291,7 @@ impl BandLimit {
             }
         };
         Self {
-            sections: BUTTERWORTH4_Q.map(section),
+            sections: BUTTERWORTH8_Q.map(section),
         }
     }
     /// |H(e^{iω})| at `w` rad/sample.
@@ -334,15 +335,15 @@ impl BandLimit {
 /// State of a [`BandLimit`].
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct BandLimitState {
-    x: [[f64; 2]; 2],
-    y: [[f64; 2]; 2],
+    x: [[f64; 2]; BAND_SECTIONS],
+    y: [[f64; 2]; BAND_SECTIONS],
 }
 
 impl BandLimitState {
     /// Filters one sample.
     #[inline(always)]
     pub fn tick(&mut self, c: &BandLimit, mut x: f64) -> f64 {
-        for s in 0..2 {
+        for s in 0..BAND_SECTIONS {
             let q = &c.sections[s];
             let y = q.b[0] * x + q.b[1] * self.x[s][0] + q.b[2] * self.x[s][1]
                 - q.a[0] * self.y[s][0]
@@ -363,7 +364,7 @@ impl BandLimitState {
     /// Adds the state of a second run of the same filter: the filter is linear, so the sum is
     /// the state after the sum of both inputs (a pluck's waves joining the motion, [`crate::pluck`]).
     pub fn add_state(&mut self, other: &Self) {
-        for s in 0..2 {
+        for s in 0..BAND_SECTIONS {
             for i in 0..2 {
                 self.x[s][i] += other.x[s][i];
                 self.y[s][i] += other.y[s][i];
