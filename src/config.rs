@@ -39,7 +39,7 @@ pub struct StringConfig {
     pub q_torsional: f64,
     /// Torsional waves on or off (off: transverse waves only).
     pub torsion: bool,
-    /// Cutoff (Hz) of the high-frequency loss at each end: a fourth-order Butterworth lowpass on
+    /// Cutoff (Hz) of the high-frequency loss at each end: an eighth-order Butterworth lowpass on
     /// every reflection ([`crate::reflection::BandLimit`]). Default
     /// [`crate::reflection::BAND_LIMIT_HZ`] \[E\]. The ends of a real string are not points
     /// (the bridge's crown and the nut or finger pad are a few millimetres wide, the bow hair

@@ -17,8 +17,8 @@
 //! *The Physics of Musical Instruments*, ch. 2, the plucked string \[S\]), and the finger's width
 //! rolls the spectrum off, −6 dB at `x = 1`, i.e. at the frequency `c/w` (c the transverse wave
 //! speed; 20 kHz for a 10 mm fingertip on the cello D, 5 kHz for 40 mm) \[D\]. The string's own
-//! band limit ([`crate::config::StringConfig::band_limit_hz`], default 14 kHz, a wavelength
-//! `c/14 kHz` = 1.5 cm on the cello D) smooths anything narrower.
+//! band limit ([`crate::config::StringConfig::band_limit_hz`], default 12 kHz, a wavelength
+//! `c/12 kHz` = 1.8 cm on the cello D) smooths anything narrower.
 //!
 //! **In wave variables.** Released from rest, each of d'Alembert's travelling waves carries half
 //! the displacement, `y = y0(x−ct)/2 + y0(x+ct)/2` (J. O. Smith, *Physical Audio Signal

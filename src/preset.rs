@@ -13,7 +13,7 @@
 //! torsional_impedance_kg_per_s = 1.8
 //! q_torsional = 45.0
 //! torsion = true
-//! band_limit_hz = 14000.0
+//! band_limit_hz = 12000.0
 //! [bow.curve]
 //! dynamic_mu = 0.35
 //! [bow.contact]

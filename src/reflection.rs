@@ -178,9 +178,11 @@ pub fn design_dispersion(drop_samples: f64, w0: f64, wd: f64) -> f64 {
 }
 
 /// Default cutoff (Hz) of the high-frequency loss at each end of the string
-/// ([`crate::config::StringConfig::band_limit_hz`]): a fourth-order Butterworth lowpass on every
-/// reflection, −3 dB at the cutoff, −0.15 dB at harmonic 60 of the cello D (9.2 kHz), −24 dB
-/// per octave above \[E\]. It keeps the string's response the same at every internal rate (what
+/// ([`crate::config::StringConfig::band_limit_hz`]): an eighth-order Butterworth lowpass on every
+/// reflection, −3 dB at the cutoff, −0.06 dB at harmonic 60 of the cello D (9.2 kHz), −48 dB
+/// per octave above \[E\]. (A fourth-order one at 14 kHz, tried first, let the friction-curve
+/// model's motion depend more on the internal rate; at 11 kHz it took more loss below 9.2 kHz than
+/// a passive fit could give back.) It keeps the string's response the same at every internal rate (what
 /// lies above it is gone after a few reflections), and its loss below the fitted band is
 /// divided out of the constant-Q fit ([`design_constant_q`]), so the decay Q of harmonics 1–60
 /// is unchanged by it.
@@ -269,9 +271,9 @@ pub fn allpass_group_delay(a: f64, c: f64) -> f64 {
     (1.0 - a * a) / (1.0 + 2.0 * a * c + a * a)
 }
 
-/// The band limit of every reflection: a fourth-order Butterworth lowpass (two biquads) by the
-/// bilinear transform with the cutoff prewarped, so its magnitude `1/sqrt(1 + (f/fc)⁸)` is
-/// nearly the same at every sample rate.
+/// The band limit of every reflection: an eighth-order Butterworth lowpass ([`BAND_SECTIONS`]
+/// biquads) by the bilinear transform with the cutoff prewarped, so its magnitude
+/// `1/sqrt(1 + (f/fc)¹⁶)` is nearly the same at every sample rate.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BandLimit {
     /// The two sections.
