@@ -191,7 +191,12 @@ pub const BAND_LIMIT_HZ: f64 = 12_000.0;
 /// Biquads of the band limit: an eighth-order Butterworth lowpass.
 pub const BAND_SECTIONS: usize = 4;
 /// Q factors of the biquads of an eighth-order Butterworth lowpass, 1/(2·cos((2k+1)π/16)).
-const BUTTERWORTH8_Q: [f64; BAND_SECTIONS] = [0.5097955791041592, 0.6013448869350453, 0.8999762231364156, 2.5629154477415055];
+const BUTTERWORTH8_Q: [f64; BAND_SECTIONS] = [
+    0.5097955791041592,
+    0.6013448869350453,
+    0.8999762231364156,
+    2.5629154477415055,
+];
 
 /// One biquad `(b0 + b1·z⁻¹ + b2·z⁻²)/(1 + a1·z⁻¹ + a2·z⁻²)`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -375,6 +380,13 @@ impl BandLimitState {
     }
 }
 
+/// Share of a segment's loss at the loop fundamental that it also loses at DC (and at every
+/// frequency, the shelves fitting the rest). Shelves alone pass DC, and the loop's mean wave,
+/// which no real string carries (it would be a net displacement of one end against the other),
+/// would then never die: with this it decays at half the fundamental's rate. A DC blocker
+/// instead would be wrong: each segment's own DC waves hold the static deflection that balances
+/// the bow's mean friction force.
+pub const DC_LOSS_FRACTION: f64 = 0.5;
 /// First-order sections of the constant-Q loss ([`design_constant_q`]).
 pub const LOSS_SECTIONS: usize = 5;
 /// Frequencies (log-spaced) at which the constant-Q loss is fitted.
@@ -515,8 +527,9 @@ impl FitGrid {
 /// geometrically over the band each add a smooth step of loss; their zeros are fitted by
 /// Gauss–Newton: the first step, from the lossless start (where the loss is linear in the
 /// zeros), then [`LOSS_FIT_ITERATIONS`] refinements, each kept only if it lowers the error.
-/// Each shelf keeps `z ≤ p`, so the cascade is passive; its DC gain is `1 − 1e-9`. No
-/// allocation and no trigonometric call: about 160 logarithms per refinement.
+/// Each shelf keeps `z ≤ p`, so the cascade is passive; at DC it loses [`DC_LOSS_FRACTION`] of
+/// the loss at the lowest point. No allocation and no trigonometric call: about 160 logarithms
+/// per refinement.
 pub fn design_constant_q(
     goal: &[f64; LOSS_FIT_POINTS],
     reference: &[f64; LOSS_FIT_POINTS],
@@ -526,7 +539,10 @@ pub fn design_constant_q(
     const M: usize = LOSS_FIT_POINTS;
     let (w_lo, w_hi) = grid.span();
     let cosw: [f64; M] = core::array::from_fn(|m| grid.points[m].cos[1]);
-    let goal: [f64; M] = goal.map(|g| g.max(0.0));
+    // A loss at every frequency, DC included, of a share of the loss at the lowest point (the
+    // loop fundamental); the shelves fit what is left above it.
+    let floor = DC_LOSS_FRACTION * goal[0].max(0.0);
+    let goal: [f64; M] = goal.map(|g| (g - floor).max(0.0));
     let weight: [f64; M] = reference.map(|r| 1.0 / r.max(1e-12));
     // Corners from half the lowest fitted frequency to twice the highest (capped below Nyquist).
     let (c_lo, c_hi) = (0.5 * w_lo, (2.0 * w_hi).min(0.95 * PI));
@@ -537,7 +553,10 @@ pub fn design_constant_q(
     // Residuals (weighted) at `z` and their sum of squares.
     let residuals = |z: &[f64; K]| -> ([f64; M], f64) {
         // The sections' losses add: one logarithm of their product per point.
-        let dc: f64 = (0..K).map(|k| (1.0 - z[k]) / (1.0 - p[k])).product::<f64>().ln();
+        let dc: f64 = (0..K)
+            .map(|k| (1.0 - z[k]) / (1.0 - p[k]))
+            .product::<f64>()
+            .ln();
         let mut r = [0.0; M];
         let mut sum = 0.0;
         for m in 0..M {
@@ -557,8 +576,7 @@ pub fn design_constant_q(
         let mut a = [[0.0; K]; K];
         let mut b = [0.0; K];
         for m in 0..M {
-            let j: [f64; K] =
-                core::array::from_fn(|k| shelf_nepers_dz(z[k], cosw[m]) * weight[m]);
+            let j: [f64; K] = core::array::from_fn(|k| shelf_nepers_dz(z[k], cosw[m]) * weight[m]);
             for i in 0..K {
                 b[i] += j[i] * r[m];
                 for k in 0..K {
@@ -582,7 +600,7 @@ pub fn design_constant_q(
         (z, r, cost) = (trial, r_trial, c_trial);
     }
     let mut sections: [Shelf; K] = core::array::from_fn(|k| Shelf::new(p[k], z[k]));
-    sections[0].g *= 1.0 - 1e-9;
+    sections[0].g *= (-floor).exp() * (1.0 - 1e-9);
     ConstantQLoss { sections }
 }
 

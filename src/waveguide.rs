@@ -86,9 +86,9 @@ impl Segment {
             } else {
                 0.0
             };
-        self.tap = self
-            .line
-            .tap((total - self.filter_delay_samples).clamp(MIN_DELAY_SAMPLES, self.line.max_delay()));
+        self.tap = self.line.tap(
+            (total - self.filter_delay_samples).clamp(MIN_DELAY_SAMPLES, self.line.max_delay()),
+        );
     }
 
     fn new(max_delay_samples: f64) -> Self {
