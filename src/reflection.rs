@@ -380,15 +380,20 @@ impl BandLimitState {
     }
 }
 
-/// Share of a segment's loss at the loop fundamental that it also loses at DC (and at every
-/// frequency, the shelves fitting the rest). Shelves alone pass DC, and the loop's mean wave,
-/// which no real string carries (it would be a net displacement of one end against the other),
-/// would then never die: with this it decays at half the fundamental's rate. A DC blocker
-/// instead would be wrong: each segment's own DC waves hold the static deflection that balances
-/// the bow's mean friction force.
-pub const DC_LOSS_FRACTION: f64 = 0.5;
-/// First-order sections of the constant-Q loss ([`design_constant_q`]).
-pub const LOSS_SECTIONS: usize = 5;
+/// A segment's loss at DC, as a share of its loss at the loop fundamental. Shelves alone pass
+/// DC, and the loop's mean wave, which no real string carries (it would be a net displacement of
+/// one end against the other), would then never die once an event left one (a junction moving
+/// under a static deflection, a pluck's discretised shape). A low cut ([`Shelf::low_cut`], its
+/// corner the lowest shelf's, half the fundamental) gives DC this loss, so that mean decays as
+/// fast as the fundamental, and gives up all but a fifth of it at the fundamental, where the
+/// fitted shelves take over. A DC blocker instead would be wrong: each segment's own DC waves
+/// hold the static deflection that balances the bow's mean friction force.
+pub const DC_LOSS_FRACTION: f64 = 1.0;
+/// First-order sections of the constant-Q loss ([`design_constant_q`]): the fitted shelves and,
+/// last, the low cut.
+pub const LOSS_SECTIONS: usize = 6;
+/// Of these, the shelves whose zeros are fitted.
+const FITTED_SECTIONS: usize = LOSS_SECTIONS - 1;
 /// Frequencies (log-spaced) at which the constant-Q loss is fitted.
 pub const LOSS_FIT_POINTS: usize = 32;
 /// Top of the constant-Q fit (Hz): above partial 60 of the cello D (9.17 kHz in the model);
@@ -417,9 +422,23 @@ impl Shelf {
             p,
         }
     }
+
+    /// A low cut with pole `p`: unit gain at Nyquist, rising monotonically from a loss of
+    /// `dc_nepers` at DC (its zero above its pole), so it is passive. From
+    /// `g·(1 + z)/(1 + p) = 1` and `g·(1 − z)/(1 − p) = e^(−dc)`:
+    /// `z = (1 − E)/(1 + E)` with `E = e^(−dc)·(1 − p)/(1 + p)`.
+    fn low_cut(p: f64, dc_nepers: f64) -> Self {
+        let e = (-dc_nepers).exp() * (1.0 - p) / (1.0 + p);
+        let z = (1.0 - e) / (1.0 + e);
+        Self {
+            g: (1.0 + p) / (1.0 + z),
+            z,
+            p,
+        }
+    }
 }
 
-/// A constant-Q loss: [`LOSS_SECTIONS`] shelves in cascade ([`design_constant_q`]).
+/// A constant-Q loss: [`LOSS_SECTIONS`] first-order sections in cascade ([`design_constant_q`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ConstantQLoss {
     /// The sections.
@@ -527,25 +546,29 @@ impl FitGrid {
 /// geometrically over the band each add a smooth step of loss; their zeros are fitted by
 /// Gauss–Newton: the first step, from the lossless start (where the loss is linear in the
 /// zeros), then [`LOSS_FIT_ITERATIONS`] refinements, each kept only if it lowers the error.
-/// Each shelf keeps `z ≤ p`, so the cascade is passive; at DC it loses [`DC_LOSS_FRACTION`] of
-/// the loss at the lowest point. No allocation and no trigonometric call: about 160 logarithms
+/// Each shelf keeps `z ≤ p`, so the cascade is passive; a low cut last gives DC
+/// [`DC_LOSS_FRACTION`] of the loss at the lowest point, its own loss divided out of the goal. No allocation and no trigonometric call: about 160 logarithms
 /// per refinement.
 pub fn design_constant_q(
     goal: &[f64; LOSS_FIT_POINTS],
     reference: &[f64; LOSS_FIT_POINTS],
     grid: &FitGrid,
 ) -> ConstantQLoss {
-    const K: usize = LOSS_SECTIONS;
+    const K: usize = FITTED_SECTIONS;
     const M: usize = LOSS_FIT_POINTS;
     let (w_lo, w_hi) = grid.span();
     let cosw: [f64; M] = core::array::from_fn(|m| grid.points[m].cos[1]);
-    // A loss at every frequency, DC included, of a share of the loss at the lowest point (the
-    // loop fundamental); the shelves fit what is left above it.
-    let floor = DC_LOSS_FRACTION * goal[0].max(0.0);
-    let goal: [f64; M] = goal.map(|g| (g - floor).max(0.0));
-    let weight: [f64; M] = reference.map(|r| 1.0 / r.max(1e-12));
     // Corners from half the lowest fitted frequency to twice the highest (capped below Nyquist).
-    let (c_lo, c_hi) = (0.5 * w_lo, (2.0 * w_hi).min(0.95 * PI));
+    let (c_lo, c_hi) = (0.5 * w_lo, (2.5 * w_hi).min(0.95 * PI));
+    // The low cut, at the lowest corner, gives DC a share of the loss at the lowest point (the
+    // loop fundamental); the shelves fit what is left.
+    let low_cut = Shelf::low_cut((-c_lo).exp(), DC_LOSS_FRACTION * goal[0].max(0.0));
+    let goal: [f64; M] = core::array::from_fn(|m| {
+        let cut = -(low_cut.g * (1.0 - low_cut.z) / (1.0 - low_cut.p)).ln()
+            + shelf_nepers(low_cut.p, low_cut.z, cosw[m]);
+        (goal[m] - cut).max(0.0)
+    });
+    let weight: [f64; M] = reference.map(|r| 1.0 / r.max(1e-12));
     let p: [f64; K] = core::array::from_fn(|k| {
         let wc = c_lo * (c_hi / c_lo).powf(k as f64 / (K - 1) as f64);
         (-wc).exp()
@@ -599,8 +622,10 @@ pub fn design_constant_q(
         }
         (z, r, cost) = (trial, r_trial, c_trial);
     }
-    let mut sections: [Shelf; K] = core::array::from_fn(|k| Shelf::new(p[k], z[k]));
-    sections[0].g *= (-floor).exp() * (1.0 - 1e-9);
+    let mut sections: [Shelf; LOSS_SECTIONS] =
+        core::array::from_fn(|k| if k < K { Shelf::new(p[k], z[k]) } else { low_cut });
+    // Strictly passive even where the fit left no loss at all.
+    sections[0].g *= 1.0 - 1e-9;
     ConstantQLoss { sections }
 }
 
