@@ -1,4 +1,4 @@
-//! The Schelleng wedge (W03 Figs. 4–5; physics.md §5, §10.6) on a 20 × 20 grid, β 0.02–0.4,
+//! The Schelleng wedge (W03 Figs. 4–5; physics.md §5, §10.6) on the default 30 × 30 grid, β 0.02–0.4,
 //! F 0.01–10 N, v = 0.05 m/s, 0.4 s from rest: the Helmholtz region's edges follow Schelleng's
 //! slopes (−1 upper, −2 lower) and the thermal model's region is the larger one.
 
@@ -6,8 +6,8 @@ use rosin::research::{log_space, run, summarise_grid, Cell, GridSummary, RunSpec
 use rosin::{FrictionModel, VoiceConfig};
 
 fn grid(model: FrictionModel) -> GridSummary {
-    let betas = log_space(0.02, 0.4, 20);
-    let forces = log_space(0.01, 10.0, 20);
+    let betas = log_space(0.02, 0.4, 30);
+    let forces = log_space(0.01, 10.0, 30);
     let specs: Vec<RunSpec> = betas
         .iter()
         .flat_map(|&b| forces.iter().map(move |&f| RunSpec::paper(model, b, f)))
@@ -63,7 +63,7 @@ fn schelleng_wedge_slopes_and_the_larger_thermal_region() {
     );
     // The wedge spans the β range: its edges are located in at least half the columns.
     assert!(
-        thermal.lower_edge.len() >= 10,
+        thermal.lower_edge.len() >= 15,
         "lower edge in only {} columns",
         thermal.lower_edge.len()
     );
