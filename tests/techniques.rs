@@ -760,19 +760,21 @@ fn automation_hash(
 
 #[test]
 fn voices_that_never_pluck_or_touch_are_bit_identical_to_before() {
-    // Hashes recorded with the engine before plucks and touches existed (commit 6f52fc1).
+    // Hashes first recorded with the engine before plucks and touches existed (commit 6f52fc1),
+    // and recorded again when the string became constant-Q (its loss filters changed the
+    // sound; tests/string.rs): what this guards is that calls which do nothing change nothing.
     let before = [
         (
             FrictionModel::Thermal,
             Quality::Draft,
-            0x1401_1689_ff74_1217u64,
+            0x2341_4d0b_f422_93c9u64,
         ),
         (
             FrictionModel::Thermal,
             Quality::Normal,
-            0xbf06_c00c_0479_b155,
+            0xf61d_7df0_61f8_c193,
         ),
-        (FrictionModel::Curve, Quality::High, 0x8f7b_f049_b84f_f387),
+        (FrictionModel::Curve, Quality::High, 0x41c2_8c93_3d7e_3790),
     ];
     for (model, quality, hash) in before {
         let plain = automation_hash(model, quality, |_, _| {});
