@@ -1,8 +1,9 @@
 //! The classifier (`rosin::classify`, physics.md §5.4) on real runs that are each outcome:
 //! cells of the default 30 × 30 Schelleng grid (β 0.02–0.4, F 0.01–10 N, 0.4 s from rest at
 //! 0.05 m/s) that the classifier once got wrong. Each runs at the rate that shows the case: the
-//! near-continuous sliding of β = 0.03 shows at 384 kHz (at the default rates the same runs
-//! slide without ever sticking long enough to count, and are decaying).
+//! thermal near-continuous sliding of β = 0.046 shows at the default 48 kHz (and at 96 and
+//! 192 kHz), the friction curve's at β = 0.022 only at 384 kHz (at its default 192 kHz the same
+//! run slides without ever sticking long enough to count, and is decaying).
 
 use rosin::classify::{episodes, Regime, RIPPLE_DEPTH_FRACTION, WINDOW_PERIODS};
 use rosin::research::{log_space, run, RunOutput, RunSpec};
@@ -39,28 +40,32 @@ fn at(model: FrictionModel, beta: f64, force_n: f64, rate_hz: Option<f64>) -> Ru
 }
 
 #[test]
-fn near_continuous_sliding_at_beta_0_03_is_not_helmholtz() {
-    // Thermal, 0.108 N, 384 kHz: one slip per period lasting 0.955 of it; the string rests
-    // under the bow while a pulse circulates. A periodic motion at the pitch, not Helmholtz.
-    let out = at(FrictionModel::Thermal, 0.030, 0.108, Some(384_000.0));
-    let c = out.classification;
+fn near_continuous_sliding_at_beta_0_046_is_not_helmholtz() {
+    // Thermal, β = 0.046, 0.067 N, the default 48 kHz: one slip per period lasting 0.976 of it;
+    // the string rests under the bow while a pulse circulates. A periodic motion at the pitch,
+    // not Helmholtz. (The same at 96 and 192 kHz; at 384 kHz the run is raucous.)
+    let c = at(FrictionModel::Thermal, beta(8), force(8), None).classification;
     assert_eq!(c.regime, Regime::HigherType, "{c:?}");
-    assert_eq!(c.slips_per_period, 1);
+    assert_eq!(c.slips_per_period, 1, "{c:?}");
+    assert!((c.period_ratio.unwrap() - 1.0).abs() < 0.03, "{c:?}");
     assert!(c.slip_fraction.unwrap() > 0.9, "{c:?}");
-    // At the default 48 kHz the sticks are shorter than a micro-stick: one endless slide.
-    let c = at(FrictionModel::Thermal, 0.030, 0.108, None).classification;
-    assert_eq!(c.regime, Regime::Decaying, "{c:?}");
-    // Friction curve, 0.016 N, 384 kHz: the same motion, but it only begins 55 periods in,
-    // 4 periods before the end of the run: not periodic over the window.
-    let c = at(FrictionModel::Curve, 0.030, 0.016, Some(384_000.0)).classification;
-    assert_eq!(c.regime, Regime::Raucous, "{c:?}");
-    let c = at(FrictionModel::Curve, 0.030, 0.016, None).classification;
+    // Friction curve, β = 0.022, 0.020 N, 384 kHz: the same motion, the slip lasting 0.972 of
+    // the period.
+    let c = at(FrictionModel::Curve, beta(1), force(3), Some(384_000.0)).classification;
+    assert_eq!(c.regime, Regime::HigherType, "{c:?}");
+    assert_eq!(c.slips_per_period, 1, "{c:?}");
+    assert!(c.slip_fraction.unwrap() > 0.9, "{c:?}");
+    // At the curve's default 192 kHz the sticks are shorter than a micro-stick: one endless
+    // slide.
+    let c = at(FrictionModel::Curve, beta(1), force(3), None).classification;
     assert_eq!(c.regime, Regime::Decaying, "{c:?}");
 }
 
 #[test]
 fn nine_slips_per_period_at_beta_0_05_are_multiple_slipping() {
-    let c = at(FrictionModel::Curve, 0.05, 0.02, None).classification;
+    // Friction curve, β = 0.051, 0.020 N: nine slips per period, repeating every period. More
+    // than the six the classifier once capped the count at.
+    let c = at(FrictionModel::Curve, beta(9), force(3), None).classification;
     assert_eq!(c.regime, Regime::MultipleSlip, "{c:?}");
     assert_eq!(c.slips_per_period, 9, "{c:?}");
     assert!((c.period_ratio.unwrap() - 1.0).abs() < 0.03, "{c:?}");
@@ -97,9 +102,11 @@ fn a_string_held_by_ten_newtons_at_beta_0_4_is_stuck() {
 
 #[test]
 fn helmholtz_inside_the_wedge_at_beta_0_265_despite_ripple_slips() {
-    // Thermal, β = 0.265, 0.067-0.174 N: after each recapture a second, shallow slip (2-5 % of
-    // the main slip's sliding speed). Ripples, not slips: Helmholtz motion.
-    for j in 8..=12 {
+    // Thermal, β = 0.265, 0.053-0.085 N: after each recapture a second, shallow slip (1.5-4.4 %
+    // of the main slip's sliding speed). Ripples, not slips: Helmholtz motion. (The next two
+    // forces, 0.108 and 0.137 N, are Helmholtz too, with ripples in only some periods. The
+    // grid's only other run of three such forces is at β = 0.158, 0.356-0.574 N.)
+    for j in 7..=9 {
         let out = at(FrictionModel::Thermal, beta(25), force(j), None);
         let c = out.classification;
         assert_eq!(c.regime, Regime::Helmholtz, "F = {:.3} N: {c:?}", force(j));
