@@ -124,6 +124,8 @@ pub struct Sympathetic {
     fs: f64,
     /// Whether the last block's ring was above [`SILENT`].
     ringing: bool,
+    /// Whether the ring has fallen below [`SILENT`] and not been cleared yet.
+    faded: bool,
 }
 
 /// A ring below this (N of bridge force: −80 dB re 1 N, as the voices' own silence after the
@@ -140,12 +142,14 @@ impl Sympathetic {
             loops: (0..MAX_STRINGS).map(|_| Loop::new(capacity)).collect(),
             fs,
             ringing: false,
+            faded: false,
         }
     }
 
     /// Retunes the loops to `instrument`'s open strings and silences them. No allocation.
     pub fn tune(&mut self, instrument: &Instrument) {
         self.ringing = false;
+        self.faded = false;
         for (k, l) in self.loops.iter_mut().enumerate() {
             l.clear();
             l.on = false;
@@ -167,6 +171,7 @@ impl Sympathetic {
             l.clear();
         }
         self.ringing = false;
+        self.faded = false;
     }
 
     /// Whether the open strings still ring (as of the last block).
@@ -204,11 +209,15 @@ impl Sympathetic {
         }
         let was_ringing = self.ringing;
         self.ringing = loudest > SILENT;
-        if was_ringing && !self.ringing && !damped.iter().any(|&d| d) {
-            // Once only (a clear is a few thousand writes): the ring has faded out.
+        self.faded = (self.faded || was_ringing) && !self.ringing;
+        if self.faded && !damped.iter().any(|&d| d) {
+            // The ring has faded out and no string is played (a string that was, when the ring
+            // fell below silence, has stopped since): cleared once (a clear is a few thousand
+            // writes), until it rings and fades again.
             for l in &mut self.loops {
                 l.clear();
             }
+            self.faded = false;
         }
         for l in &mut self.loops {
             l.state.flush_states();
@@ -251,6 +260,22 @@ mod tests {
             out.extend(mix.iter().zip(&input).map(|(y, x)| y - x));
         }
         out
+    }
+
+    #[test]
+    fn the_ring_ends_in_silence_once_the_last_played_string_stops() {
+        // The ring fades below silence while the D string is still played; it is cleared once
+        // that string stops, not left to decay for ever.
+        let mut s = cello();
+        let held = ring(&mut s, 293.66, 1.0, 20.0, 2);
+        assert!(held[held.len() - 64..].iter().any(|&y| y != 0.0));
+        assert!(!s.is_ringing());
+        // Cleared after the first block without a played string.
+        let after = ring(&mut s, 0.0, 0.0, 0.01, usize::MAX);
+        assert!(after[64..].iter().all(|&y| y == 0.0), "{:e}", after[after.len() - 1]);
+        // And rings again when driven.
+        let again = ring(&mut s, 293.66, 0.5, 0.0, usize::MAX);
+        assert!(rms(&again) > 1e-3);
     }
 
     fn rms(x: &[f32]) -> f64 {
