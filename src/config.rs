@@ -8,8 +8,9 @@ use serde::{Deserialize, Serialize};
 
 /// Lowest fundamental the engine accepts (Hz); delay lines are sized for it.
 pub const F0_MIN_HZ: f64 = 30.0;
-/// Highest fundamental the engine accepts (Hz).
-pub const F0_MAX_HZ: f64 = 2000.0;
+/// Highest fundamental the engine accepts (Hz): the violin's top E7 (2637 Hz) with room for
+/// vibrato and a bend of two semitones (F#7, 2960 Hz).
+pub const F0_MAX_HZ: f64 = 3000.0;
 /// Largest bow position accepted (fraction of the string length from the bridge).
 pub const BETA_MAX: f64 = 0.49;
 /// Smallest bow position accepted; smaller requests are clamped (see [`crate::waveguide`]).

@@ -48,9 +48,9 @@ fn play(s: &mut Session, key: i16, what: &str) -> f64 {
 
 #[test]
 fn each_instrument_plays_its_lowest_and_highest_note_in_tune() {
-    // (instrument, lowest, highest): G3–E6, C3–E6, C2–A5, E1–G4.
+    // (instrument, lowest, highest): G3–E7, C3–E6, C2–A5, E1–G4.
     for (name, low, high) in [
-        ("Violin", 55, 88),
+        ("Violin", 55, 100),
         ("Viola", 48, 88),
         ("Cello", 36, 81),
         ("Double bass", 28, 67),
@@ -122,3 +122,4 @@ fn a_string_is_never_longer_than_it_is() {
     let c = play(&mut session("Violin"), 55, "violin G3");
     assert!(c.abs() < MAX_CENTS);
 }
+
