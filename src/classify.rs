@@ -57,11 +57,11 @@
 //!   does: the two reflections a corner meets in a period are each band-limited
 //!   ([`crate::reflection::BandLimit`] at [`crate::reflection::BAND_LIMIT_HZ`]), and
 //!   [`loss_rounding_periods`] measures the 10–90 % rise time of a step through both, at the
-//!   run's rate, as a fraction of the period. With the default 14 kHz band limit (a
-//!   fourth-order Butterworth per reflection, [`crate::config::StringConfig::band_limit_hz`];
-//!   physics.md §3.3's 10 kHz two-pole filter before) it is 35 µs at 192 kHz and above, 37 µs
-//!   at 96 kHz and 45 µs at 48 kHz (the bilinear transform's phase warping at 0.29·fs): 0.0052,
-//!   0.0055 and 0.0066 P0 at 146.8 Hz. The constant-Q loss adds a Lorentzian spread of only
+//!   run's rate, as a fraction of the period. With the default 12 kHz band limit (an
+//!   eighth-order Butterworth per reflection, [`crate::config::StringConfig::band_limit_hz`];
+//!   physics.md §3.3's 10 kHz two-pole filter before) it is 47–48 µs at 192 kHz and above,
+//!   51 µs at 96 kHz and 59 µs at 48 kHz (the bilinear transform's phase warping at 0.25·fs):
+//!   0.0070, 0.0075 and 0.0086 P0 at 146.8 Hz. The constant-Q loss adds a Lorentzian spread of only
 //!   P0/(2Q) = 0.001 P0 at Q = 500 and is left out.
 //! - **Upper bound 3β + w_L.** The friction law rounds the corner further (the thermal model
 //!   more than the friction curve, W03 Figs. 2–3): its edges get a width w beyond the losses'.
@@ -73,8 +73,8 @@
 //!   no longer a corner but a slow swell (an under-bowed string slides for 0.955 of the period at
 //!   β = 0.03, at about v_b, resting under the bow while a pulse circulates; for 0.87–0.90 at
 //!   β = 0.265). With the losses' w_L on top, a
-//!   Helmholtz slip lasts at most 3β + w_L of the period (with the 14 kHz band limit at 96 kHz,
-//!   3.27β at β = 0.02 and 3.05β at β = 0.1 for the cello D; the thermal model's slips measure
+//!   Helmholtz slip lasts at most 3β + w_L of the period (with the 12 kHz band limit at 96 kHz,
+//!   3.37β at β = 0.02 and 3.07β at β = 0.1 for the cello D; the thermal model's slips measure
 //!   1.2–2.2β).
 //! - **Lower bound β/2.** A slip shorter than βP0 ends before the corner is back: the string
 //!   slid faster than the Helmholtz plateau and was recaptured early. The mean sliding speed of

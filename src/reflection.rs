@@ -1,16 +1,17 @@
 //! Reflection filters of one string segment (bow → termination → bow): constant-Q loss and
 //! stiff-string dispersion (`physics.md` §3.3, "real-time alternative").
 //!
-//! - **Loss** ([`design_constant_q`]): [`LOSS_SECTIONS`] first-order shelves fitted so that the
-//!   loss per round trip is `ω·τ_g(ω)/(2Q)` nepers (τ_g the segment's round-trip group delay)
-//!   from the loop fundamental to [`LOSS_FIT_MAX_HZ`], with the band limit's own loss divided out.
+//! - **Loss** ([`design_constant_q`]): [`LOSS_SECTIONS`] first-order sections: shelves fitted so
+//!   that the loss per round trip is `ω·τ_g(ω)/(2Q)` nepers (τ_g the segment's round-trip group
+//!   delay) from the loop fundamental to [`LOSS_FIT_MAX_HZ`], with the band limit's own loss
+//!   divided out, and a low cut that gives DC the fundamental's loss ([`DC_LOSS_FRACTION`]).
 //!   The delay lines' Lagrange interpolators' loss at the read positions of the design is
 //!   divided out too (two design passes; it matters at 48 kHz only, 4 % per pass at 9 kHz).
 //!   Measured on the plucked cello D (`tests/string.rs`, set Q 500, partials tracked one by
-//!   one): Q 495–505 at 48 kHz, 494–515 at 96 kHz, 493–517 at 192 kHz over partials 1–60
+//!   one): Q 470–499 at 48 kHz, 489–518 at 96 kHz, 489–520 at 192 kHz over partials 1–60
 //!   (146.8 Hz–9.17 kHz). The minimum-phase loss sharpens upper partials, as Kramers–Kronig
 //!   requires of any causal frequency-dependent loss (an ideal constant-Q loss: about
-//!   1731·ln(n)/(πQ) cents at partial n): +2.35 cents at partial 8 and +2.8 at partial 12 from
+//!   1731·ln(n)/(πQ) cents at partial n): +1.7 cents at partial 8 and +2.1 at partial 12 from
 //!   the designed loss and band-limit filters. It is kept, not compensated: a real string's
 //!   damping is causal and its partials carry the same shift, and the stiffness allpass models
 //!   `EI` alone. The test expects stiffness plus this shift, computed from the filters. The old
@@ -402,8 +403,10 @@ pub const LOSS_FIT_MAX_HZ: f64 = 10_000.0;
 /// Gauss–Newton refinements of the constant-Q fit after its first step.
 pub const LOSS_FIT_ITERATIONS: usize = 2;
 
-/// One first-order shelf `g·(1 − z·z⁻¹)/(1 − p·z⁻¹)` with `z ≤ p`, `g = (1 − p)/(1 − z)`: unit
-/// gain at DC, falling monotonically to `g·(1 + z)/(1 + p)` at Nyquist, so it is passive.
+/// One first-order section `g·(1 − z·z⁻¹)/(1 − p·z⁻¹)`. As a shelf ([`Shelf::new`]: `z ≤ p`,
+/// `g = (1 − p)/(1 − z)`) it has unit gain at DC, falling monotonically to `g·(1 + z)/(1 + p)` at
+/// Nyquist; as a low cut ([`Shelf::low_cut`]: `z > p`) it rises monotonically to unit gain at
+/// Nyquist. Either way it is passive.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Shelf {
     /// Gain.
