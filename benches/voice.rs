@@ -14,6 +14,11 @@
 //! - `body/stereo/<body>`: the instrument body on a 48 kHz stereo output (one body on the voices'
 //!   sum, copied to both channels), to set beside one voice.
 //!
+//! - `design/{retune,refit}/<rate>`: one redesign of the string's reflection filters
+//!   (`Waveguide::design`, on the audio thread whenever f0 or β moves): a retune (f0 moved by
+//!   0.1 %: delays and dispersion only) and a refit (f0 moved by 5 %: the constant-Q losses fitted
+//!   again), at 48, 96 and 192 kHz internal.
+//!
 //! Run with `cargo bench --bench voice` (add `-- --quick` for a short run). Criterion prints the
 //! time per block and the throughput in elements per second; the time per voice-sample is
 //! `1e9 / thrpt` ns (the block time divided by 64).
@@ -158,11 +163,31 @@ fn body(c: &mut Criterion) {
     group.finish();
 }
 
+fn design(c: &mut Criterion) {
+    use rosin::config::StringConfig;
+    use rosin::waveguide::Waveguide;
+    let mut group = c.benchmark_group("design");
+    for (what, step) in [("retune", 0.001), ("refit", 0.05)] {
+        for fs in [48_000.0, 96_000.0, 192_000.0] {
+            let mut wg = Waveguide::new(&StringConfig::default(), fs);
+            let mut i = 0u32;
+            group.bench_function(BenchmarkId::new(what, fs as u32), |b| {
+                b.iter(|| {
+                    // f0 walks over ten steps and back, so every call moves it by one step.
+                    i = (i + 1) % 10;
+                    wg.design(black_box(GLIDE_LOW_HZ * (1.0 + step * f64::from(i))), 0.1);
+                })
+            });
+        }
+    }
+    group.finish();
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default()
         .warm_up_time(Duration::from_secs(1))
         .measurement_time(Duration::from_secs(3));
-    targets = steady, glide, body
+    targets = steady, glide, body, design
 }
 criterion_main!(benches);
