@@ -5,7 +5,7 @@
 //! high bow force and small β: the sticking bow holds the Helmholtz corner back at each pass
 //! (the "flattening effect"; McIntyre, Schumacher & Woodhouse 1983; Schoonderwaldt 2009 measured
 //! it on a bowing machine). Rosin's strings show it too: at the plugin's default bowing the open
-//! strings sound 5–9 cents flat and the top notes up to 12 (measured, `plugin/tests/instruments.rs`
+//! strings sound 7–11 cents flat and the top notes up to 26 (measured, `plugin/tests/instruments.rs`
 //! with the correction off). A player does not hear a flat note and leave it: they tune the open
 //! strings while bowing them and place the finger by ear, within a few tenths of a second. The
 //! instruments do the same with [`Ear`]; the research commands (`rosin waveforms`,

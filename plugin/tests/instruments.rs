@@ -8,8 +8,8 @@ use host::{cents, check_samples, peak, peak_frequency, Ev, Session};
 /// Host rate (Hz).
 const RATE: f64 = 48_000.0;
 /// A bowed string sounds slightly flat of its plucked pitch, more so at high force and low β
-/// (Schoonderwaldt 2009). With the correction by ear off, at the default bowing the open strings
-/// sound 5–9 cents flat and the top notes up to 12 (the force grows with the stopped pitch,
+/// (Schoonderwaldt 2009). With the correction by ear off, at the default bowing the lowest notes
+/// sound 7–11 cents flat and the top notes up to 26 (the force grows with the stopped pitch,
 /// `rosin::instrument::POSITION_EXPONENT`). A player plays in tune by ear, and so do Rosin's
 /// instruments (`rosin::intonation`): notes are checked within ±10 cents of 12-TET.
 const MAX_CENTS: f64 = 10.0;
