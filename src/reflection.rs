@@ -625,8 +625,13 @@ pub fn design_constant_q(
         }
         (z, r, cost) = (trial, r_trial, c_trial);
     }
-    let mut sections: [Shelf; LOSS_SECTIONS] =
-        core::array::from_fn(|k| if k < K { Shelf::new(p[k], z[k]) } else { low_cut });
+    let mut sections: [Shelf; LOSS_SECTIONS] = core::array::from_fn(|k| {
+        if k < K {
+            Shelf::new(p[k], z[k])
+        } else {
+            low_cut
+        }
+    });
     // Strictly passive even where the fit left no loss at all.
     sections[0].g *= 1.0 - 1e-9;
     ConstantQLoss { sections }

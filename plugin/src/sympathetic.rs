@@ -272,7 +272,11 @@ mod tests {
         assert!(!s.is_ringing());
         // Cleared after the first block without a played string.
         let after = ring(&mut s, 0.0, 0.0, 0.01, usize::MAX);
-        assert!(after[64..].iter().all(|&y| y == 0.0), "{:e}", after[after.len() - 1]);
+        assert!(
+            after[64..].iter().all(|&y| y == 0.0),
+            "{:e}",
+            after[after.len() - 1]
+        );
         // And rings again when driven.
         let again = ring(&mut s, 293.66, 0.5, 0.0, usize::MAX);
         assert!(rms(&again) > 1e-3);

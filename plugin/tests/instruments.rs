@@ -122,4 +122,3 @@ fn a_string_is_never_longer_than_it_is() {
     let c = play(&mut session("Violin"), 55, "violin G3");
     assert!(c.abs() < MAX_CENTS);
 }
-
