@@ -1,12 +1,17 @@
 //! The default internal rate of each model has converged: at the paper's operating point the
 //! regime, the pitch and (thermal) the temperature range match a run at four times the rate
-//! (physics.md §3.7, §10.7).
+//! (physics.md §3.7, §10.7). Over a Schelleng grid, though, single cells have not converged:
+//! the last test compares a 12 × 12 grid at the default rate and twice it, and holds it to what
+//! was measured (docs/findings.md: on the default 30 × 30 grid 89.8 % of thermal cells and
+//! 70.9 % of friction-curve cells keep their class when the rate doubles, and the agreement does
+//! not grow at higher rates; issue 12 asks for 95 %).
 
 mod common;
 
 use common::{bowed, run};
-use rosin::classify::{classify, episodes, Classification};
-use rosin::{Frame, FrictionModel, Quality};
+use rosin::classify::{classify, episodes, Classification, Regime};
+use rosin::research::{log_space, run as run_spec, RunSpec};
+use rosin::{Frame, FrictionModel, Quality, VoiceConfig};
 
 struct Summary {
     class: Classification,
@@ -90,4 +95,74 @@ fn thermal_default_rate_has_converged() {
 fn curve_default_rate_has_converged() {
     // 0.2 N is below this model's Helmholtz region (see tests/physics.rs).
     check(FrictionModel::Curve, &[0.3, 0.4, 0.5]);
+}
+
+/// The classes of a `n` × `n` grid (β 0.02–0.4, F 0.01–10 N, the paper's 0.4 s from rest) of
+/// `model` at `rate_hz`, on two threads.
+fn grid_classes(model: FrictionModel, rate_hz: f64, n: usize) -> Vec<Regime> {
+    let specs: Vec<RunSpec> = log_space(0.02, 0.4, n)
+        .into_iter()
+        .flat_map(|b| {
+            log_space(0.01, 10.0, n).into_iter().map(move |f| RunSpec {
+                rate_hz,
+                ..RunSpec::paper(model, b, f)
+            })
+        })
+        .collect();
+    let config = VoiceConfig::default();
+    std::thread::scope(|s| {
+        let halves: Vec<_> = specs
+            .chunks(specs.len().div_ceil(2))
+            .map(|chunk| {
+                let config = &config;
+                s.spawn(move || {
+                    chunk
+                        .iter()
+                        .map(|spec| run_spec(config, spec, false).unwrap().classification.regime)
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        halves.into_iter().flat_map(|h| h.join().unwrap()).collect()
+    })
+}
+
+#[test]
+fn a_schelleng_grid_at_the_default_rate_and_twice_it() {
+    // (model, least share of cells with the same class, largest Helmholtz count difference as a
+    // share of the count). Measured on this grid: thermal 48 / 96 kHz 132 of 144 cells agree
+    // (91.7 %), 41 and 41 Helmholtz cells; friction curve 192 / 384 kHz 100 of 144 (69.4 %),
+    // 25 and 18 Helmholtz cells: its count has not converged, so only the thermal count is held.
+    for (model, agreement, count) in [
+        (FrictionModel::Thermal, 0.85, Some(0.03)),
+        (FrictionModel::Curve, 0.6, None),
+    ] {
+        let rate = Quality::default_for(model).target_rate_hz();
+        let a = grid_classes(model, rate, 12);
+        let b = grid_classes(model, 2.0 * rate, 12);
+        let same = a.iter().zip(&b).filter(|(x, y)| x == y).count();
+        let helmholtz = |g: &[Regime]| g.iter().filter(|&&r| r == Regime::Helmholtz).count();
+        let (ha, hb) = (helmholtz(&a), helmholtz(&b));
+        eprintln!(
+            "{}: {same} of {} cells agree, Helmholtz {ha} vs {hb}",
+            model.name(),
+            a.len()
+        );
+        assert!(
+            same as f64 >= agreement * a.len() as f64,
+            "{}: only {same} of {} cells agree",
+            model.name(),
+            a.len()
+        );
+        assert!(ha > 10, "{}: {ha} Helmholtz cells", model.name());
+        if let Some(share) = count {
+            // Within the share, or one cell on a grid this small.
+            let allowed = (share * ha as f64).max(1.0);
+            assert!(
+                (ha as f64 - hb as f64).abs() <= allowed,
+                "{}: Helmholtz {ha} vs {hb}",
+                model.name()
+            );
+        }
+    }
 }
