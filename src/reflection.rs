@@ -418,7 +418,8 @@ pub struct Shelf {
 }
 
 impl Shelf {
-    fn new(p: f64, z: f64) -> Self {
+    /// A shelf with pole `p` and zero `z ≤ p`, normalised to unit gain at DC.
+    pub fn new(p: f64, z: f64) -> Self {
         Self {
             g: (1.0 - p) / (1.0 - z),
             z,
@@ -430,7 +431,7 @@ impl Shelf {
     /// `dc_nepers` at DC (its zero above its pole), so it is passive. From
     /// `g·(1 + z)/(1 + p) = 1` and `g·(1 − z)/(1 − p) = e^(−dc)`:
     /// `z = (1 − E)/(1 + E)` with `E = e^(−dc)·(1 − p)/(1 + p)`.
-    fn low_cut(p: f64, dc_nepers: f64) -> Self {
+    pub fn low_cut(p: f64, dc_nepers: f64) -> Self {
         let e = (-dc_nepers).exp() * (1.0 - p) / (1.0 + p);
         let z = (1.0 - e) / (1.0 + e);
         Self {
