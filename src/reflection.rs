@@ -340,44 +340,78 @@ impl BandLimit {
     }
 }
 
-/// State of a [`BandLimit`].
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct BandLimitState {
-    x: [[f64; 2]; BAND_SECTIONS],
-    y: [[f64; 2]; BAND_SECTIONS],
+/// State of a [`BandLimit`] filtering `L` independent signals at once (lanes), all with the same
+/// coefficients: the four segments of a string run as four lanes of one filter, which the
+/// compiler turns into vector arithmetic. `L = 1` is the single filter ([`BandLimitState::tick`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BandLimitState<const L: usize = 1> {
+    x: [[[f64; L]; 2]; BAND_SECTIONS],
+    y: [[[f64; L]; 2]; BAND_SECTIONS],
 }
 
-impl BandLimitState {
-    /// Filters one sample.
+impl<const L: usize> Default for BandLimitState<L> {
+    fn default() -> Self {
+        Self {
+            x: [[[0.0; L]; 2]; BAND_SECTIONS],
+            y: [[[0.0; L]; 2]; BAND_SECTIONS],
+        }
+    }
+}
+
+impl<const L: usize> BandLimitState<L> {
+    /// Filters one sample in every lane.
     #[inline(always)]
-    pub fn tick(&mut self, c: &BandLimit, mut x: f64) -> f64 {
+    pub fn tick_lanes(&mut self, c: &BandLimit, mut x: [f64; L]) -> [f64; L] {
         for s in 0..BAND_SECTIONS {
             let q = &c.sections[s];
-            let y = q.b[0] * x + q.b[1] * self.x[s][0] + q.b[2] * self.x[s][1]
-                - q.a[0] * self.y[s][0]
-                - q.a[1] * self.y[s][1];
-            self.x[s] = [x, self.x[s][0]];
-            self.y[s] = [y, self.y[s][0]];
-            x = y;
+            let (xs, ys) = (&mut self.x[s], &mut self.y[s]);
+            for l in 0..L {
+                let y = q.b[0] * x[l] + q.b[1] * xs[0][l] + q.b[2] * xs[1][l]
+                    - q.a[0] * ys[0][l]
+                    - q.a[1] * ys[1][l];
+                xs[1][l] = xs[0][l];
+                xs[0][l] = x[l];
+                ys[1][l] = ys[0][l];
+                ys[0][l] = y;
+                x[l] = y;
+            }
         }
         x
     }
 
     /// Flushes tiny states to zero (call at least every 64 samples).
     pub fn flush_states(&mut self) {
-        self.x = self.x.map(|v| v.map(crate::flush));
-        self.y = self.y.map(|v| v.map(crate::flush));
+        self.x = self.x.map(|v| v.map(|l| l.map(crate::flush)));
+        self.y = self.y.map(|v| v.map(|l| l.map(crate::flush)));
     }
 
-    /// Adds the state of a second run of the same filter: the filter is linear, so the sum is
-    /// the state after the sum of both inputs (a pluck's waves joining the motion, [`crate::pluck`]).
-    pub fn add_state(&mut self, other: &Self) {
+    /// Adds the state of a single filter to lane `lane`: the filter is linear, so the sum is the
+    /// state after the sum of both inputs (a pluck's waves joining the motion, [`crate::pluck`]).
+    pub fn add_to_lane(&mut self, lane: usize, other: &BandLimitState) {
         for s in 0..BAND_SECTIONS {
             for i in 0..2 {
-                self.x[s][i] += other.x[s][i];
-                self.y[s][i] += other.y[s][i];
+                self.x[s][i][lane] += other.x[s][i][0];
+                self.y[s][i][lane] += other.y[s][i][0];
             }
         }
+    }
+
+    /// Silences lane `lane`.
+    pub fn clear_lane(&mut self, lane: usize) {
+        for s in 0..BAND_SECTIONS {
+            for i in 0..2 {
+                self.x[s][i][lane] = 0.0;
+                self.y[s][i][lane] = 0.0;
+            }
+        }
+    }
+}
+
+impl BandLimitState {
+    /// Filters one sample.
+    #[inline(always)]
+    pub fn tick(&mut self, c: &BandLimit, x: f64) -> f64 {
+        self.tick_lanes(c, [x])[0]
     }
 }
 
@@ -670,38 +704,79 @@ fn solve<const K: usize>(mut a: [[f64; K]; K], mut b: [f64; K]) -> Option<[f64; 
     Some(x)
 }
 
-/// State of a [`ConstantQLoss`].
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct ConstantQLossState {
-    x1: [f64; LOSS_SECTIONS],
-    y1: [f64; LOSS_SECTIONS],
+/// The coefficients of `L` [`ConstantQLoss`]es laid out lane by lane for
+/// [`ConstantQLossState::tick_lanes`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ConstantQLossLanes<const L: usize> {
+    g: [[f64; L]; LOSS_SECTIONS],
+    z: [[f64; L]; LOSS_SECTIONS],
+    p: [[f64; L]; LOSS_SECTIONS],
 }
 
-impl ConstantQLossState {
-    /// Filters one sample.
+impl<const L: usize> ConstantQLossLanes<L> {
+    /// Lane `l` filters with `losses[l]`.
+    pub fn new(losses: [&ConstantQLoss; L]) -> Self {
+        let field = |f: fn(&Shelf) -> f64| {
+            core::array::from_fn(|k| core::array::from_fn(|l| f(&losses[l].sections[k])))
+        };
+        Self {
+            g: field(|s| s.g),
+            z: field(|s| s.z),
+            p: field(|s| s.p),
+        }
+    }
+}
+
+/// State of `L` [`ConstantQLoss`]es run as lanes (see [`BandLimitState`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ConstantQLossState<const L: usize = 1> {
+    x1: [[f64; L]; LOSS_SECTIONS],
+    y1: [[f64; L]; LOSS_SECTIONS],
+}
+
+impl<const L: usize> Default for ConstantQLossState<L> {
+    fn default() -> Self {
+        Self {
+            x1: [[0.0; L]; LOSS_SECTIONS],
+            y1: [[0.0; L]; LOSS_SECTIONS],
+        }
+    }
+}
+
+impl<const L: usize> ConstantQLossState<L> {
+    /// Filters one sample in every lane.
     #[inline(always)]
-    pub fn tick(&mut self, c: &ConstantQLoss, mut x: f64) -> f64 {
+    pub fn tick_lanes(&mut self, c: &ConstantQLossLanes<L>, mut x: [f64; L]) -> [f64; L] {
         for k in 0..LOSS_SECTIONS {
-            let s = &c.sections[k];
-            let y = s.g * (x - s.z * self.x1[k]) + s.p * self.y1[k];
-            self.x1[k] = x;
-            self.y1[k] = y;
-            x = y;
+            for l in 0..L {
+                let y = c.g[k][l] * (x[l] - c.z[k][l] * self.x1[k][l]) + c.p[k][l] * self.y1[k][l];
+                self.x1[k][l] = x[l];
+                self.y1[k][l] = y;
+                x[l] = y;
+            }
         }
         x
     }
 
     /// Flushes tiny states to zero (call at least every 64 samples).
     pub fn flush_states(&mut self) {
-        self.x1 = self.x1.map(crate::flush);
-        self.y1 = self.y1.map(crate::flush);
+        self.x1 = self.x1.map(|l| l.map(crate::flush));
+        self.y1 = self.y1.map(|l| l.map(crate::flush));
     }
 
-    /// Adds the state of a second run of the same filter (see [`BandLimitState::add_state`]).
-    pub fn add_state(&mut self, other: &Self) {
+    /// Adds the state of a single filter to lane `lane` (see [`BandLimitState::add_to_lane`]).
+    pub fn add_to_lane(&mut self, lane: usize, other: &ConstantQLossState) {
         for k in 0..LOSS_SECTIONS {
-            self.x1[k] += other.x1[k];
-            self.y1[k] += other.y1[k];
+            self.x1[k][lane] += other.x1[k][0];
+            self.y1[k][lane] += other.y1[k][0];
+        }
+    }
+
+    /// Silences lane `lane`.
+    pub fn clear_lane(&mut self, lane: usize) {
+        for k in 0..LOSS_SECTIONS {
+            self.x1[k][lane] = 0.0;
+            self.y1[k][lane] = 0.0;
         }
     }
 }
@@ -732,37 +807,69 @@ impl OnePoleState {
     }
 }
 
-/// State of a cascade of identical first-order allpasses.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct AllpassCascade {
-    x1: [f64; DISPERSION_STAGES],
-    y1: [f64; DISPERSION_STAGES],
+/// State of `L` cascades of identical first-order allpasses run as lanes (see
+/// [`BandLimitState`]), lane `l` with its own coefficient. A lane whose coefficient is 0 is
+/// passed through unchanged, its state left at rest (an allpass of coefficient 0 would be a
+/// one-sample delay per stage).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AllpassCascade<const L: usize = 1> {
+    x1: [[f64; L]; DISPERSION_STAGES],
+    y1: [[f64; L]; DISPERSION_STAGES],
 }
 
-impl AllpassCascade {
-    /// Filters one sample through every stage with coefficient `a`.
-    #[inline(always)]
-    pub fn tick(&mut self, a: f64, mut x: f64) -> f64 {
-        for s in 0..DISPERSION_STAGES {
-            let y = a * (x - self.y1[s]) + self.x1[s];
-            self.x1[s] = x;
-            self.y1[s] = y;
-            x = y;
+impl<const L: usize> Default for AllpassCascade<L> {
+    fn default() -> Self {
+        Self {
+            x1: [[0.0; L]; DISPERSION_STAGES],
+            y1: [[0.0; L]; DISPERSION_STAGES],
         }
-        x
+    }
+}
+
+impl<const L: usize> AllpassCascade<L> {
+    /// Filters one sample in every lane, lane `l` with coefficient `a[l]`.
+    #[inline(always)]
+    pub fn tick_lanes(&mut self, a: [f64; L], x: [f64; L]) -> [f64; L] {
+        let mut y = x;
+        for s in 0..DISPERSION_STAGES {
+            for l in 0..L {
+                let out = a[l] * (y[l] - self.y1[s][l]) + self.x1[s][l];
+                let on = a[l] != 0.0;
+                self.x1[s][l] = if on { y[l] } else { 0.0 };
+                self.y1[s][l] = if on { out } else { 0.0 };
+                y[l] = if on { out } else { y[l] };
+            }
+        }
+        y
     }
 
     /// Flushes tiny states to zero (call at least every 64 samples).
     pub fn flush_states(&mut self) {
-        self.x1 = self.x1.map(crate::flush);
-        self.y1 = self.y1.map(crate::flush);
+        self.x1 = self.x1.map(|l| l.map(crate::flush));
+        self.y1 = self.y1.map(|l| l.map(crate::flush));
     }
 
-    /// Adds the state of a second run of the same cascade (see [`BandLimitState::add_state`]).
-    pub fn add_state(&mut self, other: &Self) {
+    /// Adds the state of a single cascade to lane `lane` (see [`BandLimitState::add_to_lane`]).
+    pub fn add_to_lane(&mut self, lane: usize, other: &AllpassCascade) {
         for s in 0..DISPERSION_STAGES {
-            self.x1[s] += other.x1[s];
-            self.y1[s] += other.y1[s];
+            self.x1[s][lane] += other.x1[s][0];
+            self.y1[s][lane] += other.y1[s][0];
         }
+    }
+
+    /// Silences lane `lane`.
+    pub fn clear_lane(&mut self, lane: usize) {
+        for s in 0..DISPERSION_STAGES {
+            self.x1[s][lane] = 0.0;
+            self.y1[s][lane] = 0.0;
+        }
+    }
+}
+
+impl AllpassCascade {
+    /// Filters one sample through every stage with coefficient `a` (unchanged if `a` is 0).
+    #[inline(always)]
+    pub fn tick(&mut self, a: f64, x: f64) -> f64 {
+        self.tick_lanes([a], [x])[0]
     }
 }

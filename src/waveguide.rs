@@ -26,7 +26,7 @@ use crate::pluck::{Pluck, PluckShape, PluckWaves, PLUCK_MIN_WIDTH_SAMPLES};
 use crate::reflection::{
     allpass_group_delay, allpass_phase_delay, design_constant_q, design_dispersion,
     stiff_phase_delay_s, AllpassCascade, BandLimit, BandLimitState, ConstantQLoss,
-    ConstantQLossState, FitGrid, DISPERSION_FIT_HZ, DISPERSION_STAGES, LOSS_FIT_POINTS,
+    ConstantQLossLanes, ConstantQLossState, FitGrid, DISPERSION_FIT_HZ, DISPERSION_STAGES, LOSS_FIT_POINTS,
 };
 use std::f64::consts::PI;
 
@@ -62,11 +62,78 @@ pub struct Segment {
     delay_samples: f64,
     tap: Tap,
     loss: ConstantQLoss,
-    loss_state: ConstantQLossState,
     dispersion_coeff: f64,
-    dispersion: AllpassCascade,
-    band: BandLimitState,
     filter_delay_samples: f64,
+}
+
+/// The filter states of a primed segment ([`Segment::add_wave`]), to be added to its lane.
+type Primed = (BandLimitState, ConstantQLossState, AllpassCascade);
+
+/// Lanes of [`Filters`]: the transverse bridge and finger segments, the torsional ones.
+const LANE_BRIDGE: usize = 0;
+const LANE_FINGER: usize = 1;
+/// The number of segments, each a lane of [`Filters`].
+const LANES: usize = 4;
+
+/// The reflection filters of the four segments (band limit, constant-Q loss, dispersion), run
+/// together as four lanes of one filter so that each step is one vector operation; lane `l`
+/// keeps segment `l`'s coefficients (refreshed by every design). Each lane computes exactly
+/// what a filter of its own would, in the same order.
+#[derive(Debug, Clone, PartialEq)]
+struct Filters {
+    band: BandLimitState<LANES>,
+    loss: ConstantQLossState<LANES>,
+    loss_coeffs: ConstantQLossLanes<LANES>,
+    dispersion: AllpassCascade<LANES>,
+    dispersion_coeffs: [f64; LANES],
+}
+
+impl Filters {
+    fn new() -> Self {
+        let lossless = ConstantQLoss::default();
+        Self {
+            band: BandLimitState::default(),
+            loss: ConstantQLossState::default(),
+            loss_coeffs: ConstantQLossLanes::new([&lossless; LANES]),
+            dispersion: AllpassCascade::default(),
+            dispersion_coeffs: [0.0; LANES],
+        }
+    }
+
+    /// The lanes' coefficients from the segments' (in lane order).
+    fn set_coefficients(&mut self, segments: [&Segment; LANES]) {
+        self.loss_coeffs = ConstantQLossLanes::new(segments.map(|s| &s.loss));
+        self.dispersion_coeffs = segments.map(|s| s.dispersion_coeff);
+    }
+
+    /// The waves `x` read from the four lines, reflected (before the ends' sign inversion).
+    #[inline(always)]
+    fn tick(&mut self, band: &BandLimit, x: [f64; LANES]) -> [f64; LANES] {
+        let y = self.band.tick_lanes(band, x);
+        let y = self.loss.tick_lanes(&self.loss_coeffs, y);
+        self.dispersion.tick_lanes(self.dispersion_coeffs, y)
+    }
+
+    /// Adds a primed segment's filter states to lane `lane`.
+    fn add_to_lane(&mut self, lane: usize, (b, l, d): &Primed) {
+        self.band.add_to_lane(lane, b);
+        self.loss.add_to_lane(lane, l);
+        self.dispersion.add_to_lane(lane, d);
+    }
+
+    fn flush_states(&mut self) {
+        self.band.flush_states();
+        self.loss.flush_states();
+        self.dispersion.flush_states();
+    }
+
+    fn clear(&mut self) {
+        for lane in 0..LANES {
+            self.band.clear_lane(lane);
+            self.loss.clear_lane(lane);
+            self.dispersion.clear_lane(lane);
+        }
+    }
 }
 
 impl Segment {
@@ -97,26 +164,15 @@ impl Segment {
             delay_samples: MIN_DELAY_SAMPLES,
             tap: Tap::default(),
             loss: ConstantQLoss::default(),
-            loss_state: ConstantQLossState::default(),
             dispersion_coeff: 0.0,
-            dispersion: AllpassCascade::default(),
-            band: BandLimitState::default(),
             filter_delay_samples: 0.0,
         }
     }
 
-    /// The wave arriving back at the bow from this segment.
+    /// The wave the line delivers to this segment's filters at this sample.
     #[inline(always)]
-    fn reflect(&mut self, band: &BandLimit) -> f64 {
-        let x = self.line.read_tap(&self.tap);
-        let y = self.band.tick(band, x);
-        let y = self.loss_state.tick(&self.loss, y);
-        let y = if self.dispersion_coeff != 0.0 {
-            self.dispersion.tick(self.dispersion_coeff, y)
-        } else {
-            y
-        };
-        -y
+    fn read(&self) -> f64 {
+        self.line.read_tap(&self.tap)
     }
 
     /// The round trip in force (samples): the line's delay plus the filters' phase delay at f0.
@@ -128,8 +184,9 @@ impl Segment {
     /// bow `s` samples from the next one, stored as the line stores it (before the end's sign
     /// inversion). The line gets every age its read can still reach; the part already past the
     /// read point enters as the state the filters would hold had `wave` always been arriving
-    /// (a fresh copy of them run over it, its state added to theirs). No allocation.
-    fn add_wave(&mut self, band: &BandLimit, wave: impl Fn(f64) -> f64) {
+    /// (a fresh copy of them run over it, returned for its state to be added to theirs). No
+    /// allocation.
+    fn add_wave(&mut self, band: &BandLimit, wave: impl Fn(f64) -> f64) -> Primed {
         let total = self.round_trip_samples();
         let oldest = (self.delay_samples as usize + 2).min(self.line.max_delay() as usize + 2);
         for age in 1..=oldest {
@@ -153,17 +210,14 @@ impl Segment {
             ConstantQLossState::default(),
             AllpassCascade::default(),
         );
+        let loss = ConstantQLossLanes::new([&self.loss]);
         for m in (1..=priming).rev() {
             // The sample the read took m samples ago: it arrives filter_delay − m from now.
             let y = b.tick(band, wave(self.filter_delay_samples - m as f64));
-            let y = l.tick(&self.loss, y);
-            if self.dispersion_coeff != 0.0 {
-                d.tick(self.dispersion_coeff, y);
-            }
+            let y = l.tick_lanes(&loss, [y]);
+            d.tick_lanes([self.dispersion_coeff], y);
         }
-        self.band.add_state(&b);
-        self.loss_state.add_state(&l);
-        self.dispersion.add_state(&d);
+        (b, l, d)
     }
 
     /// A touching finger's junction ([`crate::touch`]) at the ages `outgoing` and `returning`
@@ -184,17 +238,8 @@ impl Segment {
         self.tap = self.line.tap(self.delay_samples);
     }
 
-    fn flush_states(&mut self) {
-        self.loss_state.flush_states();
-        self.dispersion.flush_states();
-        self.band.flush_states();
-    }
-
     fn clear(&mut self) {
         self.line.clear();
-        self.loss_state = ConstantQLossState::default();
-        self.dispersion = AllpassCascade::default();
-        self.band = BandLimitState::default();
     }
 
     /// Loss filter coefficients.
@@ -285,6 +330,8 @@ pub struct Waveguide {
     finger: Segment,
     tors_bridge: Segment,
     tors_finger: Segment,
+    /// The segments' reflection filters, in lanes.
+    filters: Filters,
     beta_effective: f64,
     min_bridge_samples: f64,
     loop_samples: f64,
@@ -324,6 +371,7 @@ impl Waveguide {
                 0.0
             }),
             tors_finger: Segment::new(if string.torsion { longest * ratio } else { 0.0 }),
+            filters: Filters::new(),
             beta_effective: 0.1,
             min_bridge_samples: MIN_DELAY_SAMPLES,
             loop_samples: fs / string.f0_hz,
@@ -397,6 +445,12 @@ impl Waveguide {
                 seg.filter_delay_samples = seg.loss.phase_delay(wt) + band.phase_delay(wt);
             }
         }
+        self.filters.set_coefficients([
+            &self.bridge,
+            &self.finger,
+            &self.tors_bridge,
+            &self.tors_finger,
+        ]);
         self.set_delays(f0_hz, beta);
     }
 
@@ -538,12 +592,14 @@ impl Waveguide {
         );
         let band = self.band;
         // The lines store the arriving waves before the end's sign inversion.
-        self.bridge.add_wave(&band, |s| {
+        let primed = self.bridge.add_wave(&band, |s| {
             -waves.line_share(true, s) * waves.arrival_bridge(s)
         });
-        self.finger.add_wave(&band, |s| {
+        self.filters.add_to_lane(LANE_BRIDGE, &primed);
+        let primed = self.finger.add_wave(&band, |s| {
             -waves.line_share(false, s) * waves.arrival_finger(s)
         });
+        self.filters.add_to_lane(LANE_FINGER, &primed);
         direct.then_some(waves)
     }
 
@@ -617,17 +673,23 @@ impl Waveguide {
     /// Reads the four incoming waves for this sample.
     #[inline(always)]
     pub fn incoming(&mut self) -> Incoming {
+        // Without torsion the torsional lanes filter silence (their lines hold nothing).
+        let (tb, tf) = if self.torsion {
+            (self.tors_bridge.read(), self.tors_finger.read())
+        } else {
+            (0.0, 0.0)
+        };
+        let y = self
+            .filters
+            .tick(&self.band, [self.bridge.read(), self.finger.read(), tb, tf]);
         let (w_in_bridge, w_in_finger) = if self.torsion {
-            (
-                self.tors_bridge.reflect(&self.band),
-                self.tors_finger.reflect(&self.band),
-            )
+            (-y[2], -y[3])
         } else {
             (0.0, 0.0)
         };
         Incoming {
-            v_in_bridge: self.bridge.reflect(&self.band),
-            v_in_finger: self.finger.reflect(&self.band),
+            v_in_bridge: -y[0],
+            v_in_finger: -y[1],
             w_in_bridge,
             w_in_finger,
         }
@@ -652,14 +714,7 @@ impl Waveguide {
 
     /// Flushes tiny filter states to zero; call at least every 64 samples (denormal guard).
     pub fn flush_states(&mut self) {
-        for s in [
-            &mut self.bridge,
-            &mut self.finger,
-            &mut self.tors_bridge,
-            &mut self.tors_finger,
-        ] {
-            s.flush_states();
-        }
+        self.filters.flush_states();
     }
 
     /// Silences the string and designs it for its own f0 again, as a new waveguide is.
@@ -673,6 +728,7 @@ impl Waveguide {
             s.clear();
             s.tap = Tap::default();
         }
+        self.filters.clear();
         // The loss fit starts from where a new waveguide's does, so that a cleared string
         // designs exactly as a new one (a fit depends on the read positions of the last).
         self.designed_once = false;
