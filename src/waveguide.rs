@@ -26,7 +26,8 @@ use crate::pluck::{Pluck, PluckShape, PluckWaves, PLUCK_MIN_WIDTH_SAMPLES};
 use crate::reflection::{
     allpass_group_delay, allpass_phase_delay, design_constant_q, design_dispersion,
     stiff_phase_delay_s, AllpassCascade, BandLimit, BandLimitState, ConstantQLoss,
-    ConstantQLossLanes, ConstantQLossState, FitGrid, DISPERSION_FIT_HZ, DISPERSION_STAGES, LOSS_FIT_POINTS,
+    ConstantQLossLanes, ConstantQLossState, FitGrid, DISPERSION_FIT_HZ, DISPERSION_STAGES,
+    LOSS_FIT_POINTS,
 };
 use std::f64::consts::PI;
 
