@@ -727,31 +727,59 @@ impl<const L: usize> ConstantQLossLanes<L> {
     }
 }
 
-/// State of `L` [`ConstantQLoss`]es run as lanes (see [`BandLimitState`]).
+/// The state of `S` first-order sections in `L` lanes: each section's last input and output.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ConstantQLossState<const L: usize = 1> {
-    x1: [[f64; L]; LOSS_SECTIONS],
-    y1: [[f64; L]; LOSS_SECTIONS],
+struct FirstOrderLanes<const S: usize, const L: usize> {
+    x1: [[f64; L]; S],
+    y1: [[f64; L]; S],
 }
 
-impl<const L: usize> Default for ConstantQLossState<L> {
+impl<const S: usize, const L: usize> Default for FirstOrderLanes<S, L> {
     fn default() -> Self {
         Self {
-            x1: [[0.0; L]; LOSS_SECTIONS],
-            y1: [[0.0; L]; LOSS_SECTIONS],
+            x1: [[0.0; L]; S],
+            y1: [[0.0; L]; S],
         }
     }
+}
+
+impl<const S: usize, const L: usize> FirstOrderLanes<S, L> {
+    fn flush(&mut self) {
+        self.x1 = self.x1.map(|l| l.map(crate::flush));
+        self.y1 = self.y1.map(|l| l.map(crate::flush));
+    }
+
+    fn add_to_lane(&mut self, lane: usize, other: &FirstOrderLanes<S, 1>) {
+        for k in 0..S {
+            self.x1[k][lane] += other.x1[k][0];
+            self.y1[k][lane] += other.y1[k][0];
+        }
+    }
+
+    fn clear_lane(&mut self, lane: usize) {
+        for k in 0..S {
+            self.x1[k][lane] = 0.0;
+            self.y1[k][lane] = 0.0;
+        }
+    }
+}
+
+/// State of `L` [`ConstantQLoss`]es run as lanes (see [`BandLimitState`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ConstantQLossState<const L: usize = 1> {
+    s: FirstOrderLanes<LOSS_SECTIONS, L>,
 }
 
 impl<const L: usize> ConstantQLossState<L> {
     /// Filters one sample in every lane.
     #[inline(always)]
     pub fn tick_lanes(&mut self, c: &ConstantQLossLanes<L>, mut x: [f64; L]) -> [f64; L] {
+        let st = &mut self.s;
         for k in 0..LOSS_SECTIONS {
             for l in 0..L {
-                let y = c.g[k][l] * (x[l] - c.z[k][l] * self.x1[k][l]) + c.p[k][l] * self.y1[k][l];
-                self.x1[k][l] = x[l];
-                self.y1[k][l] = y;
+                let y = c.g[k][l] * (x[l] - c.z[k][l] * st.x1[k][l]) + c.p[k][l] * st.y1[k][l];
+                st.x1[k][l] = x[l];
+                st.y1[k][l] = y;
                 x[l] = y;
             }
         }
@@ -760,24 +788,17 @@ impl<const L: usize> ConstantQLossState<L> {
 
     /// Flushes tiny states to zero (call at least every 64 samples).
     pub fn flush_states(&mut self) {
-        self.x1 = self.x1.map(|l| l.map(crate::flush));
-        self.y1 = self.y1.map(|l| l.map(crate::flush));
+        self.s.flush();
     }
 
     /// Adds the state of a single filter to lane `lane` (see [`BandLimitState::add_to_lane`]).
     pub fn add_to_lane(&mut self, lane: usize, other: &ConstantQLossState) {
-        for k in 0..LOSS_SECTIONS {
-            self.x1[k][lane] += other.x1[k][0];
-            self.y1[k][lane] += other.y1[k][0];
-        }
+        self.s.add_to_lane(lane, &other.s);
     }
 
     /// Silences lane `lane`.
     pub fn clear_lane(&mut self, lane: usize) {
-        for k in 0..LOSS_SECTIONS {
-            self.x1[k][lane] = 0.0;
-            self.y1[k][lane] = 0.0;
-        }
+        self.s.clear_lane(lane);
     }
 }
 
@@ -811,19 +832,9 @@ impl OnePoleState {
 /// [`BandLimitState`]), lane `l` with its own coefficient. A lane whose coefficient is 0 is
 /// passed through unchanged, its state left at rest (an allpass of coefficient 0 would be a
 /// one-sample delay per stage).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct AllpassCascade<const L: usize = 1> {
-    x1: [[f64; L]; DISPERSION_STAGES],
-    y1: [[f64; L]; DISPERSION_STAGES],
-}
-
-impl<const L: usize> Default for AllpassCascade<L> {
-    fn default() -> Self {
-        Self {
-            x1: [[0.0; L]; DISPERSION_STAGES],
-            y1: [[0.0; L]; DISPERSION_STAGES],
-        }
-    }
+    s: FirstOrderLanes<DISPERSION_STAGES, L>,
 }
 
 impl<const L: usize> AllpassCascade<L> {
@@ -831,12 +842,13 @@ impl<const L: usize> AllpassCascade<L> {
     #[inline(always)]
     pub fn tick_lanes(&mut self, a: [f64; L], x: [f64; L]) -> [f64; L] {
         let mut y = x;
+        let st = &mut self.s;
         for s in 0..DISPERSION_STAGES {
             for l in 0..L {
-                let out = a[l] * (y[l] - self.y1[s][l]) + self.x1[s][l];
+                let out = a[l] * (y[l] - st.y1[s][l]) + st.x1[s][l];
                 let on = a[l] != 0.0;
-                self.x1[s][l] = if on { y[l] } else { 0.0 };
-                self.y1[s][l] = if on { out } else { 0.0 };
+                st.x1[s][l] = if on { y[l] } else { 0.0 };
+                st.y1[s][l] = if on { out } else { 0.0 };
                 y[l] = if on { out } else { y[l] };
             }
         }
@@ -845,24 +857,17 @@ impl<const L: usize> AllpassCascade<L> {
 
     /// Flushes tiny states to zero (call at least every 64 samples).
     pub fn flush_states(&mut self) {
-        self.x1 = self.x1.map(|l| l.map(crate::flush));
-        self.y1 = self.y1.map(|l| l.map(crate::flush));
+        self.s.flush();
     }
 
     /// Adds the state of a single cascade to lane `lane` (see [`BandLimitState::add_to_lane`]).
     pub fn add_to_lane(&mut self, lane: usize, other: &AllpassCascade) {
-        for s in 0..DISPERSION_STAGES {
-            self.x1[s][lane] += other.x1[s][0];
-            self.y1[s][lane] += other.y1[s][0];
-        }
+        self.s.add_to_lane(lane, &other.s);
     }
 
     /// Silences lane `lane`.
     pub fn clear_lane(&mut self, lane: usize) {
-        for s in 0..DISPERSION_STAGES {
-            self.x1[s][lane] = 0.0;
-            self.y1[s][lane] = 0.0;
-        }
+        self.s.clear_lane(lane);
     }
 }
 

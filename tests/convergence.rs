@@ -8,9 +8,9 @@
 
 mod common;
 
-use common::{bowed, run};
+use common::{bowed, classify_runs, run};
 use rosin::classify::{classify, episodes, Classification, Regime};
-use rosin::research::{log_space, run as run_spec, RunSpec};
+use rosin::research::{log_space, RunSpec};
 use rosin::{Frame, FrictionModel, Quality, VoiceConfig};
 
 struct Summary {
@@ -109,22 +109,10 @@ fn grid_classes(model: FrictionModel, rate_hz: f64, n: usize) -> Vec<Regime> {
             })
         })
         .collect();
-    let config = VoiceConfig::default();
-    std::thread::scope(|s| {
-        let halves: Vec<_> = specs
-            .chunks(specs.len().div_ceil(2))
-            .map(|chunk| {
-                let config = &config;
-                s.spawn(move || {
-                    chunk
-                        .iter()
-                        .map(|spec| run_spec(config, spec, false).unwrap().classification.regime)
-                        .collect::<Vec<_>>()
-                })
-            })
-            .collect();
-        halves.into_iter().flat_map(|h| h.join().unwrap()).collect()
-    })
+    classify_runs(&VoiceConfig::default(), &specs)
+        .into_iter()
+        .map(|c| c.regime)
+        .collect()
 }
 
 #[test]

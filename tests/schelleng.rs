@@ -2,7 +2,10 @@
 //! F 0.01–10 N, v = 0.05 m/s, 0.4 s from rest: the Helmholtz region's edges follow Schelleng's
 //! slopes (−1 upper, −2 lower) and the thermal model's region is the larger one.
 
-use rosin::research::{log_space, run, summarise_grid, Cell, GridSummary, RunSpec};
+mod common;
+
+use common::classify_runs;
+use rosin::research::{log_space, summarise_grid, Cell, GridSummary, RunSpec};
 use rosin::{FrictionModel, VoiceConfig};
 
 fn grid(model: FrictionModel) -> GridSummary {
@@ -12,26 +15,15 @@ fn grid(model: FrictionModel) -> GridSummary {
         .iter()
         .flat_map(|&b| forces.iter().map(move |&f| RunSpec::paper(model, b, f)))
         .collect();
-    let config = VoiceConfig::default();
-    let cells: Vec<Cell> = std::thread::scope(|s| {
-        let halves: Vec<_> = specs
-            .chunks(specs.len().div_ceil(2))
-            .map(|chunk| {
-                let config = &config;
-                s.spawn(move || {
-                    chunk
-                        .iter()
-                        .map(|spec| Cell {
-                            beta: spec.beta,
-                            force_n: spec.force_n,
-                            classification: run(config, spec, false).unwrap().classification,
-                        })
-                        .collect::<Vec<_>>()
-                })
-            })
-            .collect();
-        halves.into_iter().flat_map(|h| h.join().unwrap()).collect()
-    });
+    let cells: Vec<Cell> = specs
+        .iter()
+        .zip(classify_runs(&VoiceConfig::default(), &specs))
+        .map(|(spec, classification)| Cell {
+            beta: spec.beta,
+            force_n: spec.force_n,
+            classification,
+        })
+        .collect();
     summarise_grid(&betas, &forces, &cells)
 }
 

@@ -93,3 +93,29 @@ pub fn peak_frequency(x: &[f64], fs: f64, f_guess: f64, halfwidth: f64) -> f64 {
 pub fn cents(f: f64, reference: f64) -> f64 {
     1200.0 * (f / reference).log2()
 }
+
+/// The classification of each run of `specs` with `config`, in order, on two threads (the
+/// machine's two cores), as a Schelleng grid is run.
+pub fn classify_runs(
+    config: &VoiceConfig,
+    specs: &[rosin::research::RunSpec],
+) -> Vec<rosin::classify::Classification> {
+    std::thread::scope(|s| {
+        let halves: Vec<_> = specs
+            .chunks(specs.len().div_ceil(2).max(1))
+            .map(|chunk| {
+                s.spawn(move || {
+                    chunk
+                        .iter()
+                        .map(|spec| {
+                            rosin::research::run(config, spec, false)
+                                .unwrap()
+                                .classification
+                        })
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        halves.into_iter().flat_map(|h| h.join().unwrap()).collect()
+    })
+}
