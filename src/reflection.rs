@@ -122,12 +122,17 @@ pub fn stiff_phase_delay_s(
     mass_kg_per_m: f64,
     ei_n_m2: f64,
 ) -> f64 {
-    // k² = (−T + sqrt(T² + 4·EI·m·ω²))/(2·EI), rationalised so that it is exact for EI → 0:
-    // k² = 2·m·ω²/(T + sqrt(T² + 4·EI·m·ω²)).
+    let k = stiff_wavenumber(w_rad_s, tension_n, mass_kg_per_m, ei_n_m2);
+    2.0 * length_m * k / w_rad_s
+}
+
+/// Wavenumber k (rad/m) of a stiff string at `w_rad_s`, from `m·ω² = T·k² + EI·k⁴` \[D\]:
+/// k² = (−T + sqrt(T² + 4·EI·m·ω²))/(2·EI), rationalised so that it is exact for EI → 0:
+/// k² = 2·m·ω²/(T + sqrt(T² + 4·EI·m·ω²)).
+fn stiff_wavenumber(w_rad_s: f64, tension_n: f64, mass_kg_per_m: f64, ei_n_m2: f64) -> f64 {
     let w2 = w_rad_s * w_rad_s;
     let s = (tension_n * tension_n + 4.0 * ei_n_m2.max(0.0) * mass_kg_per_m * w2).sqrt();
-    let k = (2.0 * mass_kg_per_m * w2 / (tension_n + s)).sqrt();
-    2.0 * length_m * k / w_rad_s
+    (2.0 * mass_kg_per_m * w2 / (tension_n + s)).sqrt()
 }
 
 /// Round-trip group delay (s) of a stiff string segment (as [`stiff_phase_delay_s`]):
@@ -141,10 +146,8 @@ pub fn stiff_group_delay_s(
     mass_kg_per_m: f64,
     ei_n_m2: f64,
 ) -> f64 {
-    let w2 = w_rad_s * w_rad_s;
     let ei = ei_n_m2.max(0.0);
-    let s = (tension_n * tension_n + 4.0 * ei * mass_kg_per_m * w2).sqrt();
-    let k = (2.0 * mass_kg_per_m * w2 / (tension_n + s)).sqrt();
+    let k = stiff_wavenumber(w_rad_s, tension_n, mass_kg_per_m, ei_n_m2);
     2.0 * length_m * mass_kg_per_m * w_rad_s / (tension_n * k + 2.0 * ei * k * k * k)
 }
 
@@ -822,7 +825,8 @@ impl OnePoleState {
         self.y1 = crate::flush(self.y1);
     }
 
-    /// Adds the state of a second run of the same filter (see [`BandLimitState::add_state`]).
+    /// Adds the state of a second run of the same filter: the filter is linear, so the sum is
+    /// the state after the sum of both inputs (as [`BandLimitState::add_to_lane`]).
     pub fn add_state(&mut self, other: &Self) {
         self.y1 += other.y1;
     }
