@@ -285,7 +285,7 @@ pub fn allpass_group_delay(a: f64, c: f64) -> f64 {
 /// `1/sqrt(1 + (f/fc)¹⁶)` is nearly the same at every sample rate.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BandLimit {
-    /// The two sections.
+    /// The biquads, in cascade.
     pub sections: [Biquad; BAND_SECTIONS],
 }
 
@@ -395,16 +395,6 @@ impl<const L: usize> BandLimitState<L> {
             for i in 0..2 {
                 self.x[s][i][lane] += other.x[s][i][0];
                 self.y[s][i][lane] += other.y[s][i][0];
-            }
-        }
-    }
-
-    /// Silences lane `lane`.
-    pub fn clear_lane(&mut self, lane: usize) {
-        for s in 0..BAND_SECTIONS {
-            for i in 0..2 {
-                self.x[s][i][lane] = 0.0;
-                self.y[s][i][lane] = 0.0;
             }
         }
     }
@@ -526,18 +516,7 @@ impl ConstantQLoss {
     }
     /// |H(e^{iω})| at `w` rad/sample.
     pub fn magnitude(&self, w: f64) -> f64 {
-        let c = w.cos();
-        let nepers: f64 = self
-            .sections
-            .iter()
-            .map(|s| shelf_nepers(s.p, s.z, c))
-            .sum();
-        let dc: f64 = self
-            .sections
-            .iter()
-            .map(|s| s.g * (1.0 - s.z) / (1.0 - s.p))
-            .product();
-        dc * (-nepers).exp()
+        (-self.nepers_at(w.cos())).exp()
     }
     /// Phase delay (samples) at `w` rad/sample (w > 0).
     pub fn phase_delay(&self, w: f64) -> f64 {
@@ -588,8 +567,8 @@ impl FitGrid {
 /// Gauss–Newton: the first step, from the lossless start (where the loss is linear in the
 /// zeros), then [`LOSS_FIT_ITERATIONS`] refinements, each kept only if it lowers the error.
 /// Each shelf keeps `z ≤ p`, so the cascade is passive; a low cut last gives DC
-/// [`DC_LOSS_FRACTION`] of the loss at the lowest point, its own loss divided out of the goal. No allocation and no trigonometric call: about 160 logarithms
-/// per refinement.
+/// [`DC_LOSS_FRACTION`] of the loss at the lowest point, its own loss divided out of the goal.
+/// No allocation and no trigonometric call: about 160 logarithms per refinement.
 pub fn design_constant_q(
     goal: &[f64; LOSS_FIT_POINTS],
     reference: &[f64; LOSS_FIT_POINTS],
@@ -599,7 +578,8 @@ pub fn design_constant_q(
     const M: usize = LOSS_FIT_POINTS;
     let (w_lo, w_hi) = grid.span();
     let cosw: [f64; M] = core::array::from_fn(|m| grid.points[m].cos[1]);
-    // Corners from half the lowest fitted frequency to twice the highest (capped below Nyquist).
+    // Corners from half the lowest fitted frequency to 2.5 times the highest (capped below
+    // Nyquist; at twice it the top partials at 48 kHz kept too little loss).
     let (c_lo, c_hi) = (0.5 * w_lo, (2.5 * w_hi).min(0.95 * PI));
     // The low cut, at the lowest corner, gives DC a share of the loss at the lowest point (the
     // loop fundamental); the shelves fit what is left.
@@ -758,13 +738,6 @@ impl<const S: usize, const L: usize> FirstOrderLanes<S, L> {
             self.y1[k][lane] += other.y1[k][0];
         }
     }
-
-    fn clear_lane(&mut self, lane: usize) {
-        for k in 0..S {
-            self.x1[k][lane] = 0.0;
-            self.y1[k][lane] = 0.0;
-        }
-    }
 }
 
 /// State of `L` [`ConstantQLoss`]es run as lanes (see [`BandLimitState`]).
@@ -797,11 +770,6 @@ impl<const L: usize> ConstantQLossState<L> {
     /// Adds the state of a single filter to lane `lane` (see [`BandLimitState::add_to_lane`]).
     pub fn add_to_lane(&mut self, lane: usize, other: &ConstantQLossState) {
         self.s.add_to_lane(lane, &other.s);
-    }
-
-    /// Silences lane `lane`.
-    pub fn clear_lane(&mut self, lane: usize) {
-        self.s.clear_lane(lane);
     }
 }
 
@@ -867,18 +835,5 @@ impl<const L: usize> AllpassCascade<L> {
     /// Adds the state of a single cascade to lane `lane` (see [`BandLimitState::add_to_lane`]).
     pub fn add_to_lane(&mut self, lane: usize, other: &AllpassCascade) {
         self.s.add_to_lane(lane, &other.s);
-    }
-
-    /// Silences lane `lane`.
-    pub fn clear_lane(&mut self, lane: usize) {
-        self.s.clear_lane(lane);
-    }
-}
-
-impl AllpassCascade {
-    /// Filters one sample through every stage with coefficient `a` (unchanged if `a` is 0).
-    #[inline(always)]
-    pub fn tick(&mut self, a: f64, x: f64) -> f64 {
-        self.tick_lanes([a], [x])[0]
     }
 }

@@ -128,12 +128,11 @@ impl Filters {
         self.dispersion.flush_states();
     }
 
+    /// Silences every lane (the coefficients stay).
     fn clear(&mut self) {
-        for lane in 0..LANES {
-            self.band.clear_lane(lane);
-            self.loss.clear_lane(lane);
-            self.dispersion.clear_lane(lane);
-        }
+        self.band = BandLimitState::default();
+        self.loss = ConstantQLossState::default();
+        self.dispersion = AllpassCascade::default();
     }
 }
 
@@ -510,28 +509,26 @@ impl Waveguide {
     fn fit_torsional_losses(&mut self, f0_hz: f64, beta: f64) {
         let fs = self.fs;
         let band = self.band;
-        {
-            let ft = f0_hz / self.torsion_ratio;
-            let torsional_loop = fs / f0_hz * self.torsion_ratio;
-            let (tb, tf) = (beta * torsional_loop, (1.0 - beta) * torsional_loop);
-            let wt = 2.0 * PI * ft / fs;
-            let grid = FitGrid::new(ft, fs);
-            let band_nepers: [f64; LOSS_FIT_POINTS] =
-                core::array::from_fn(|m| band.nepers_at(&grid.points[m]));
-            let group = |total: f64| -> [f64; LOSS_FIT_POINTS] {
-                let line = total - band.phase_delay(wt);
-                core::array::from_fn(|m| line + band.group_delay_at(&grid.points[m]))
-            };
-            let (bridge_loss, finger_loss) = design_pair(
-                &grid,
-                &group(tb),
-                &group(tf),
-                (&band_nepers, &band_nepers),
-                self.q_torsional,
-            );
-            self.tors_bridge.loss = bridge_loss;
-            self.tors_finger.loss = finger_loss;
-        }
+        let ft = f0_hz / self.torsion_ratio;
+        let torsional_loop = fs / f0_hz * self.torsion_ratio;
+        let (tb, tf) = (beta * torsional_loop, (1.0 - beta) * torsional_loop);
+        let wt = 2.0 * PI * ft / fs;
+        let grid = FitGrid::new(ft, fs);
+        let band_nepers: [f64; LOSS_FIT_POINTS] =
+            core::array::from_fn(|m| band.nepers_at(&grid.points[m]));
+        let group = |total: f64| -> [f64; LOSS_FIT_POINTS] {
+            let line = total - band.phase_delay(wt);
+            core::array::from_fn(|m| line + band.group_delay_at(&grid.points[m]))
+        };
+        let (bridge_loss, finger_loss) = design_pair(
+            &grid,
+            &group(tb),
+            &group(tf),
+            (&band_nepers, &band_nepers),
+            self.q_torsional,
+        );
+        self.tors_bridge.loss = bridge_loss;
+        self.tors_finger.loss = finger_loss;
     }
 
     /// Smallest β whose bridge segment fits its filters (see the module docs).
