@@ -45,6 +45,7 @@ use crate::error::ConfigError;
 use crate::friction_curve::FrictionCurve;
 use crate::kernel::DISC_STEADY_FACTOR;
 use std::f64::consts::PI;
+use std::sync::{Arc, Mutex, PoisonError};
 
 /// Number of entries of the μ(θ) table.
 pub const TABLE_LEN: usize = 1024;
@@ -142,6 +143,13 @@ pub fn check_monotonic(curve: &FrictionCurve, contact: &ContactConfig) -> Result
     Ok(())
 }
 
+/// Calibrations kept by [`ThermalCalibration::shared`], the most recently used last.
+const SHARED_CAPACITY: usize = 8;
+
+/// The calibrations computed so far in this process, with the parameters they were computed for.
+type SharedTable = (FrictionCurve, ContactConfig, Arc<ThermalCalibration>);
+static SHARED: Mutex<Vec<SharedTable>> = Mutex::new(Vec::new());
+
 /// The μ(θ) table of the thermal model, uniformly spaced in θ from 0 K.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ThermalCalibration {
@@ -179,6 +187,33 @@ impl ThermalCalibration {
             inv_step: 1.0 / step_k,
             mu,
         })
+    }
+
+    /// The table for these parameters, computed once per process and shared: equal to
+    /// [`ThermalCalibration::compute`]'s, which takes about 5 ms, and every string, research run
+    /// and plugin voice of one contact uses the same one. The last [`SHARED_CAPACITY`]
+    /// parameter sets are kept. Allocates and locks; never call it on the audio thread.
+    pub fn shared(curve: &FrictionCurve, contact: &ContactConfig) -> Result<Arc<Self>, ConfigError> {
+        // Held while computing, so that threads asking for the same table wait for one
+        // computation instead of each making it. A panic elsewhere cannot leave the list
+        // inconsistent (it is only pushed to and removed from), so a poisoned lock is used.
+        let mut shared = SHARED.lock().unwrap_or_else(PoisonError::into_inner);
+        let found = shared
+            .iter()
+            .position(|(c, k, _)| c == curve && k == contact);
+        let entry = match found {
+            Some(i) => shared.remove(i),
+            None => {
+                let table = Arc::new(Self::compute(curve, contact)?);
+                if shared.len() == SHARED_CAPACITY {
+                    shared.remove(0);
+                }
+                (*curve, contact.clone(), table)
+            }
+        };
+        let table = Arc::clone(&entry.2);
+        shared.push(entry);
+        Ok(table)
     }
 
     /// Friction coefficient at contact temperature rise `theta_k` (K); linear interpolation,

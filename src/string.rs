@@ -464,7 +464,9 @@ impl BowedString {
         &self.string
     }
 
-    /// Bytes of per-voice state held on the heap (delay lines, calibration table).
+    /// Bytes of heap state the voice reads: its delay lines and the calibration table (shared
+    /// by the strings of one contact, [`crate::calibration::ThermalCalibration::shared`], and
+    /// counted in full).
     pub fn heap_bytes(&self) -> usize {
         self.waveguide.delay_bytes() + crate::calibration::TABLE_LEN * std::mem::size_of::<f64>()
     }

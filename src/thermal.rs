@@ -29,6 +29,7 @@ use crate::error::ConfigError;
 use crate::friction_curve::FrictionCurve;
 use crate::kernel::{ConductionKernel, ModeBank, DISC_STEADY_FACTOR, MODES};
 use std::f64::consts::PI;
+use std::sync::Arc;
 
 /// Forces below this (N) count as no contact for the geometry (avoids dividing by zero area).
 pub const MIN_CONTACT_FORCE_N: f64 = 1e-6;
@@ -46,11 +47,12 @@ pub struct ThermalCoefficients {
     e_bow: f64,
     radius_at_1n: f64,
     mu_scale: f64,
-    calibration: ThermalCalibration,
+    calibration: Arc<ThermalCalibration>,
 }
 
 impl ThermalCoefficients {
-    /// Derives the coefficients for time step `h` (s). Allocates (the calibration table); the
+    /// Derives the coefficients for time step `h` (s). Allocates; the calibration table is
+    /// computed once per process for each contact ([`ThermalCalibration::shared`]); the
     /// first call in a process also tabulates the disc kernel's factor (about 50 ms).
     pub fn new(
         curve: &FrictionCurve,
@@ -72,7 +74,7 @@ impl ThermalCoefficients {
             e_bow: contact.bow_side.effusivity(),
             radius_at_1n: contact.contact_radius_at_1n_m,
             mu_scale: contact.mu_scale,
-            calibration: ThermalCalibration::compute(curve, contact)?,
+            calibration: ThermalCalibration::shared(curve, contact)?,
         })
     }
 

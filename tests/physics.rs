@@ -114,6 +114,25 @@ fn calibration_follows_the_contact_parameters() {
     );
 }
 
+#[test]
+fn shared_calibrations_are_the_computed_ones_per_contact() {
+    let curve = FrictionCurve::default();
+    let small = ContactConfig {
+        contact_radius_at_1n_m: 150e-6,
+        ..ContactConfig::default()
+    };
+    let a = ThermalCalibration::shared(&curve, &ContactConfig::default()).unwrap();
+    let b = ThermalCalibration::shared(&curve, &small).unwrap();
+    let a_again = ThermalCalibration::shared(&curve, &ContactConfig::default()).unwrap();
+    assert!(std::sync::Arc::ptr_eq(&a, &a_again), "computed once");
+    assert_eq!(
+        *a,
+        ThermalCalibration::compute(&curve, &ContactConfig::default()).unwrap()
+    );
+    assert_eq!(*b, ThermalCalibration::compute(&curve, &small).unwrap());
+    assert_ne!(*a, *b, "each contact its own table");
+}
+
 /// Exact discrete kernel (physics.md §2.7): average flux of step n for θ piecewise constant.
 fn exact_flux(theta: &[f64], h: f64, n: usize) -> f64 {
     let c = 2.0 / (PI * h).sqrt();
