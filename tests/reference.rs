@@ -1,0 +1,119 @@
+//! Reference renders: what the engine played before a change that reorders its arithmetic (for
+//! speed) but not its physics, kept as WAV files in `tests/golden/`, against what it plays now.
+//!
+//! A bit-identical check is the `tests/techniques.rs` hashes; this one allows the rounding of a
+//! reordered sum or filter section to differ (about 1e-16 relative per operation) and checks that
+//! the sound does not: for each model at its quality, a script with the bow's force, speed and
+//! position gliding, the pitch gliding, the bow lifted, an impulse, a pluck and a touched
+//! harmonic must match the reference within [`TOLERANCE`] of its peak, sample by sample.
+//!
+//! Run with `BLESS=1` to record the references again, only for a change meant to alter the sound
+//! (and say why in the commit).
+
+use rosin::{Controls, FrictionModel, Pluck, Quality, Touch, Voice, VoiceConfig};
+use std::path::PathBuf;
+
+const HOST_RATE_HZ: f64 = 48_000.0;
+const BLOCK: usize = 64;
+const BLOCKS: usize = 300;
+/// Largest difference allowed from the reference, relative to its peak. A stick-slip decision
+/// that a rounding difference tips one sample earlier or later changes the output by one
+/// sample's worth of slip; at the rates here that leaves the samples within about 1e-6 of the
+/// peak (measured when the kernel sums and filter sections were reordered: see the commit), so
+/// 1e-4 passes any reordering of the same arithmetic and fails a change of the physics, which
+/// moves the output by percent.
+const TOLERANCE: f64 = 1e-4;
+
+fn reference_path(model: FrictionModel, quality: Quality) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!(
+        "tests/golden/render-{}-{}.wav",
+        model.name(),
+        format!("{quality:?}").to_lowercase()
+    ))
+}
+
+/// The script, rendered at the host rate.
+fn render(model: FrictionModel, quality: Quality) -> Vec<f32> {
+    let config = VoiceConfig {
+        model,
+        quality: Some(quality),
+        ..VoiceConfig::default()
+    };
+    let mut v = Voice::new(&config, HOST_RATE_HZ).unwrap();
+    let mut out = vec![0.0f32; BLOCK * BLOCKS];
+    for (b, block) in out.chunks_mut(BLOCK).enumerate() {
+        let t = b as f64 / BLOCKS as f64;
+        v.set_controls(&Controls {
+            bow_force_n: 0.3 + 0.1 * (7.0 * t).sin(),
+            bow_velocity_m_per_s: 0.05 + 0.01 * (5.0 * t).sin(),
+            beta: 0.1 + 0.04 * (13.0 * t).sin(),
+            f0_hz: 146.83 * (1.0 + 0.03 * (40.0 * t).sin()),
+            bow_on: b < 200,
+        });
+        match b {
+            225 => v.excite(0.01),
+            240 => v.pluck(&Pluck::default()),
+            270 => v.set_touch(Some(Touch {
+                position: 0.5,
+                resistance_kg_per_s: 1.0,
+            })),
+            _ => {}
+        }
+        v.process(block);
+    }
+    out
+}
+
+#[test]
+fn renders_match_the_references() {
+    let bless = std::env::var_os("BLESS").is_some();
+    let cases = [
+        (FrictionModel::Thermal, Quality::Draft),
+        (FrictionModel::Thermal, Quality::Normal),
+        (FrictionModel::Curve, Quality::High),
+    ];
+    for (model, quality) in cases {
+        let got = render(model, quality);
+        let path = reference_path(model, quality);
+        if bless {
+            let spec = hound::WavSpec {
+                channels: 1,
+                sample_rate: HOST_RATE_HZ as u32,
+                bits_per_sample: 32,
+                sample_format: hound::SampleFormat::Float,
+            };
+            let mut w = hound::WavWriter::create(&path, spec).unwrap();
+            for &y in &got {
+                w.write_sample(y).unwrap();
+            }
+            w.finalize().unwrap();
+            eprintln!("blessed {}", path.display());
+            continue;
+        }
+        let want: Vec<f32> = hound::WavReader::open(&path)
+            .unwrap_or_else(|e| panic!("{}: {e} (record it with BLESS=1)", path.display()))
+            .into_samples::<f32>()
+            .map(Result::unwrap)
+            .collect();
+        assert_eq!(want.len(), got.len(), "{}", path.display());
+        let peak = want.iter().fold(0.0f64, |m, &y| m.max(f64::from(y).abs()));
+        assert!(peak > 0.1, "the reference sounds ({peak} N)");
+        let (worst, at) = want
+            .iter()
+            .zip(&got)
+            .map(|(&a, &b)| (f64::from(a) - f64::from(b)).abs())
+            .enumerate()
+            .fold((0.0, 0), |(m, i), (j, d)| if d > m { (d, j) } else { (m, i) });
+        eprintln!(
+            "{} {quality:?}: largest difference {:.2e} of the peak ({peak:.3} N), at sample {at}",
+            model.name(),
+            worst / peak
+        );
+        assert!(
+            worst <= TOLERANCE * peak,
+            "{} {quality:?}: sample {at} differs by {:.2e} of the peak",
+            model.name(),
+            worst / peak
+        );
+    }
+}
