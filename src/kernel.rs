@@ -190,11 +190,14 @@ impl ModeBank {
     /// `Σ weights_j·E_j·s_j[n−1]`.
     #[inline(always)]
     pub fn history_weighted(&self, weights: &[f64; MODES], decay: &[f64; MODES]) -> f64 {
-        let mut acc = 0.0;
+        // Four partial sums: this sum is on the heat model's path from one sample to the next
+        // (θ[n−1] → states → history → θ[n]), where one running sum would chain eleven
+        // additions.
+        let mut acc = [0.0; 4];
         for j in 0..MODES {
-            acc += weights[j] * decay[j] * self.s[j];
+            acc[j % 4] += weights[j] * decay[j] * self.s[j];
         }
-        acc
+        (acc[0] + acc[1]) + (acc[2] + acc[3])
     }
 
     /// Instantaneous gain G = Σ w_j·b_j + c_inst: flux per unit of this step's input x\[n\].

@@ -369,9 +369,11 @@ impl<const L: usize> BandLimitState<L> {
             let q = &c.sections[s];
             let (xs, ys) = (&mut self.x[s], &mut self.y[s]);
             for l in 0..L {
-                let y = q.b[0] * x[l] + q.b[1] * xs[0][l] + q.b[2] * xs[1][l]
-                    - q.a[0] * ys[0][l]
-                    - q.a[1] * ys[1][l];
+                // The past terms first, the new input last: the input's path through the
+                // cascade is then one multiply-add per section, not five operations.
+                let past = (q.b[1] * xs[0][l] + q.b[2] * xs[1][l])
+                    - (q.a[0] * ys[0][l] + q.a[1] * ys[1][l]);
+                let y = q.b[0] * x[l] + past;
                 xs[1][l] = xs[0][l];
                 xs[0][l] = x[l];
                 ys[1][l] = ys[0][l];
@@ -692,7 +694,8 @@ fn solve<const K: usize>(mut a: [[f64; K]; K], mut b: [f64; K]) -> Option<[f64; 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ConstantQLossLanes<const L: usize> {
     g: [[f64; L]; LOSS_SECTIONS],
-    z: [[f64; L]; LOSS_SECTIONS],
+    /// g·z, the gain of the last input.
+    gz: [[f64; L]; LOSS_SECTIONS],
     p: [[f64; L]; LOSS_SECTIONS],
 }
 
@@ -704,7 +707,7 @@ impl<const L: usize> ConstantQLossLanes<L> {
         };
         Self {
             g: field(|s| s.g),
-            z: field(|s| s.z),
+            gz: field(|s| s.g * s.z),
             p: field(|s| s.p),
         }
     }
@@ -753,7 +756,9 @@ impl<const L: usize> ConstantQLossState<L> {
         let st = &mut self.s;
         for k in 0..LOSS_SECTIONS {
             for l in 0..L {
-                let y = c.g[k][l] * (x[l] - c.z[k][l] * st.x1[k][l]) + c.p[k][l] * st.y1[k][l];
+                // g·(x − z·x1) + p·y1, the new input last (see `BandLimitState::tick_lanes`).
+                let past = c.p[k][l] * st.y1[k][l] - c.gz[k][l] * st.x1[k][l];
+                let y = c.g[k][l] * x[l] + past;
                 st.x1[k][l] = x[l];
                 st.y1[k][l] = y;
                 x[l] = y;
@@ -817,7 +822,8 @@ impl<const L: usize> AllpassCascade<L> {
         let st = &mut self.s;
         for s in 0..DISPERSION_STAGES {
             for l in 0..L {
-                let out = a[l] * (y[l] - st.y1[s][l]) + st.x1[s][l];
+                // a·(x − y1) + x1, the new input last (see `BandLimitState::tick_lanes`).
+                let out = a[l] * y[l] + (st.x1[s][l] - a[l] * st.y1[s][l]);
                 let on = a[l] != 0.0;
                 st.x1[s][l] = if on { y[l] } else { 0.0 };
                 st.y1[s][l] = if on { out } else { 0.0 };

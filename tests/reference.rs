@@ -2,8 +2,8 @@
 //! speed) but not its physics, kept as WAV files in `tests/golden/`, against what it plays now.
 //!
 //! A bit-identical check is the `tests/techniques.rs` hashes; this one allows the rounding of a
-//! reordered sum or filter section to differ (about 1e-16 relative per operation) and checks that
-//! the sound does not: for each model at its quality, a script with the bow's force, speed and
+//! reordered sum or filter section to differ (about 1e-16 relative per operation, in f64) and
+//! checks that the sound does not: for each model at its quality, a script with the bow's force, speed and
 //! position gliding, the pitch gliding, the bow lifted, an impulse, a pluck and a touched
 //! harmonic must match the reference within [`TOLERANCE`] of its peak, sample by sample.
 //!
@@ -16,13 +16,13 @@ use std::path::PathBuf;
 const HOST_RATE_HZ: f64 = 48_000.0;
 const BLOCK: usize = 64;
 const BLOCKS: usize = 300;
-/// Largest difference allowed from the reference, relative to its peak. A stick-slip decision
-/// that a rounding difference tips one sample earlier or later changes the output by one
-/// sample's worth of slip; at the rates here that leaves the samples within about 1e-6 of the
-/// peak (measured when the kernel sums and filter sections were reordered: see the commit), so
-/// 1e-4 passes any reordering of the same arithmetic and fails a change of the physics, which
-/// moves the output by percent.
-const TOLERANCE: f64 = 1e-4;
+/// Largest difference allowed from the reference, relative to its peak. Reordering the kernel
+/// sums and filter sections (2026-12-24) left every f32 sample of the three renders identical;
+/// a stick-slip decision that a rounding difference tips one sample earlier or later would
+/// change a few samples by far less than this. A change of the physics is far larger: 0.1 % on
+/// the DC loss (`rosin::reflection::DC_LOSS_FRACTION`) moves the thermal renders by 7–8e-5 of the
+/// peak and the friction curve's by 0.36.
+const TOLERANCE: f64 = 1e-6;
 
 fn reference_path(model: FrictionModel, quality: Quality) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!(
