@@ -479,17 +479,7 @@ impl Body {
 
     /// Runs the body on `block` in place (bridge force in N, sound out), in `f64`.
     pub fn process_f64(&mut self, block: &mut [f64]) {
-        let mut done = 0;
-        while done < block.len() {
-            let len = (FLUSH_INTERVAL - self.since_flush).min(block.len() - done);
-            self.run(&mut block[done..done + len]);
-            done += len;
-            self.since_flush += len;
-            if self.since_flush >= FLUSH_INTERVAL {
-                self.since_flush = 0;
-                self.flush_states();
-            }
-        }
+        process_bank(self, block);
     }
 
     /// Runs the body on `input` (bridge force, N) into `output` (sound, output-gain scaled);
@@ -531,6 +521,7 @@ impl Body {
     /// block (the lanes are independent, so the recursions overlap instead of waiting on each
     /// other), each lane summed into its own accumulator; the lanes are added up per sample at
     /// the end, in the same order whatever the block length.
+    #[inline(always)]
     fn run(&mut self, block: &mut [f64]) {
         let n = block.len();
         debug_assert!(n <= FLUSH_INTERVAL);
@@ -589,6 +580,23 @@ impl Body {
         if !finite {
             self.reset();
             self.faults += 1;
+        }
+    }
+}
+
+/// [`Body::process_f64`]: compiled for the baseline and for AVX2 with FMA and chosen at run
+/// time, like the voice's loop (see `crate::voice`; the same bits either way).
+#[multiversion::multiversion(targets("x86_64+avx2+fma"))]
+fn process_bank(body: &mut Body, block: &mut [f64]) {
+    let mut done = 0;
+    while done < block.len() {
+        let len = (FLUSH_INTERVAL - body.since_flush).min(block.len() - done);
+        body.run(&mut block[done..done + len]);
+        done += len;
+        body.since_flush += len;
+        if body.since_flush >= FLUSH_INTERVAL {
+            body.since_flush = 0;
+            body.flush_states();
         }
     }
 }

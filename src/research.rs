@@ -100,15 +100,13 @@ pub fn run(
     let mut v_string = Vec::with_capacity(n);
     let mut bridge = Vec::with_capacity(n);
     let mut frames = Vec::with_capacity(if keep_frames { n } else { 0 });
-    for _ in 0..n {
-        let f = string.tick();
-        slipping.push(f.contact.is_slipping());
-        v_string.push(f.v_string_m_per_s);
-        bridge.push(f.bridge_force_n);
-        if keep_frames {
-            frames.push(f);
-        }
-    }
+    let record = Record {
+        slipping: &mut slipping,
+        v_string: &mut v_string,
+        bridge: &mut bridge,
+        frames: keep_frames.then_some(&mut frames),
+    };
+    record_run(&mut string, n, record);
     let period_samples = spec.rate_hz / f0;
     let beta = string.waveguide().beta_effective();
     let classification = classify_string(
@@ -125,6 +123,35 @@ pub fn run(
         period_samples,
         frames,
     })
+}
+
+/// Where [`record_run`] puts what it records.
+struct Record<'a> {
+    slipping: &'a mut Vec<bool>,
+    v_string: &'a mut Vec<f64>,
+    bridge: &'a mut Vec<f64>,
+    frames: Option<&'a mut Vec<Frame>>,
+}
+
+/// Ticks `string` `n` times into `record`: compiled for the baseline and for AVX2 with FMA and
+/// chosen at run time, like the voice's loop (see `crate::voice`; the same bits either way).
+#[multiversion::multiversion(targets("x86_64+avx2+fma"))]
+fn record_run(string: &mut BowedString, n: usize, record: Record) {
+    let Record {
+        slipping,
+        v_string,
+        bridge,
+        mut frames,
+    } = record;
+    for _ in 0..n {
+        let f = string.tick();
+        slipping.push(f.contact.is_slipping());
+        v_string.push(f.v_string_m_per_s);
+        bridge.push(f.bridge_force_n);
+        if let Some(frames) = frames.as_deref_mut() {
+            frames.push(f);
+        }
+    }
 }
 
 /// `n` values log-spaced from `lo` to `hi` inclusive.

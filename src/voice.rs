@@ -123,24 +123,17 @@ impl Voice {
 
     /// Renders `out.len()` host samples of bridge force (N).
     pub fn process(&mut self, out: &mut [f32]) {
-        for y in out.iter_mut() {
-            *y = self.next_sample();
-        }
+        render(self, out, &mut []);
     }
 
     /// Renders like [`Voice::process`] and reports, per host sample, the frame of the last
     /// internal sample into `frames[i]` for every `i` that `frames` has (all of `out` is
     /// rendered either way).
     pub fn process_frames(&mut self, out: &mut [f32], frames: &mut [Frame]) {
-        for (i, y) in out.iter_mut().enumerate() {
-            *y = self.next_sample();
-            if let Some(fr) = frames.get_mut(i) {
-                *fr = self.last;
-            }
-        }
+        render(self, out, frames);
     }
 
-    #[inline]
+    #[inline(always)]
     fn next_sample(&mut self) -> f32 {
         for _ in 0..self.factor {
             self.last = self.string.tick();
@@ -209,5 +202,21 @@ impl Voice {
         std::mem::size_of::<Self>()
             + self.string.heap_bytes()
             + self.decimator.taps().len() * 3 * std::mem::size_of::<f32>()
+    }
+}
+
+/// The voice's loop, compiled for the x86-64 baseline and again for AVX2 with FMA, the one
+/// chosen at run time from what the CPU has (`multiversion`; detected once, then an indirect
+/// call per block). The whole string is inlined into it, so its four filter lanes become one
+/// 256-bit vector where the baseline takes two 128-bit ones. Rust never fuses a multiply and an
+/// add by itself, so both builds do the same operations in the same order: the same bits
+/// (`tests/reference.rs` holds the renders to references recorded with the baseline).
+#[multiversion::multiversion(targets("x86_64+avx2+fma"))]
+fn render(voice: &mut Voice, out: &mut [f32], frames: &mut [Frame]) {
+    for (i, y) in out.iter_mut().enumerate() {
+        *y = voice.next_sample();
+        if let Some(fr) = frames.get_mut(i) {
+            *fr = voice.last;
+        }
     }
 }
