@@ -98,7 +98,7 @@ impl Decimator {
     }
 
     /// Appends one internal-rate sample.
-    #[inline]
+    #[inline(always)]
     pub fn push(&mut self, x: f64) {
         let len = self.taps.len();
         let x = crate::flush(x) as f32;
@@ -111,8 +111,9 @@ impl Decimator {
         }
     }
 
-    /// The filtered signal at the newest sample.
-    #[inline]
+    /// The filtered signal at the newest sample. Always inlined, so that the voice's AVX2 build
+    /// (`crate::voice`) runs it eight lanes wide.
+    #[inline(always)]
     pub fn output(&self) -> f64 {
         let len = self.taps.len();
         let window = &self.history[self.pos..self.pos + len];
