@@ -2,9 +2,10 @@
 //! regime, the pitch and (thermal) the temperature range match a run at four times the rate
 //! (physics.md §3.7, §10.7). Over a Schelleng grid, though, single cells have not converged:
 //! the last test compares a 12 × 12 grid at the default rate and twice it, and holds it to what
-//! was measured (docs/findings.md: on the default 30 × 30 grid 89.8 % of thermal cells and
+//! was measured (docs/findings.md: on the default 30 × 30 grid 90.0 % of thermal cells and
 //! 70.9 % of friction-curve cells keep their class when the rate doubles, and the agreement does
-//! not grow at higher rates; issue 12 asks for 95 %).
+//! not grow at higher rates; issue 12 asks for 95 %). Whether a cell is Helmholtz or not, the
+//! paper's map, has converged for the thermal model: 96.8 % of the 30 × 30 cells agree.
 
 mod common;
 
@@ -117,22 +118,36 @@ fn grid_classes(model: FrictionModel, rate_hz: f64, n: usize) -> Vec<Regime> {
 
 #[test]
 fn a_schelleng_grid_at_the_default_rate_and_twice_it() {
-    // (model, least share of cells with the same class, largest Helmholtz count difference as a
-    // share of the count). Measured on this grid: thermal 48 / 96 kHz 132 of 144 cells agree
-    // (91.7 %), 41 and 41 Helmholtz cells; friction curve 192 / 384 kHz 100 of 144 (69.4 %),
+    // (model, least share of cells with the same class, least share that agree on Helmholtz or
+    // not, largest Helmholtz count difference as a share of the count). Measured on this grid:
+    // thermal 48 / 96 kHz 133 of 144 cells agree (92.4 %), 139 (96.5 %) on Helmholtz or not, 40
+    // and 41 Helmholtz cells; friction curve 192 / 384 kHz 100 of 144 (69.4 %), 135 (93.8 %),
     // 25 and 18 Helmholtz cells: its count has not converged, so only the thermal count is held.
-    for (model, agreement, count) in [
-        (FrictionModel::Thermal, 0.85, Some(0.03)),
-        (FrictionModel::Curve, 0.6, None),
+    // The Helmholtz map is issue 12's 95 % for the thermal model (on 30 x 30: 96.8 %).
+    for (model, agreement, map_agreement, count) in [
+        (FrictionModel::Thermal, 0.85, 0.95, Some(0.03)),
+        (FrictionModel::Curve, 0.6, 0.85, None),
     ] {
         let rate = Quality::default_for(model).target_rate_hz();
         let a = grid_classes(model, rate, 12);
         let b = grid_classes(model, 2.0 * rate, 12);
         let same = a.iter().zip(&b).filter(|(x, y)| x == y).count();
-        let helmholtz = |g: &[Regime]| g.iter().filter(|&&r| r == Regime::Helmholtz).count();
+        let is_helmholtz = |r: &Regime| *r == Regime::Helmholtz;
+        let same_map = a
+            .iter()
+            .zip(&b)
+            .filter(|(x, y)| is_helmholtz(x) == is_helmholtz(y))
+            .count();
+        let helmholtz = |g: &[Regime]| g.iter().filter(|r| is_helmholtz(r)).count();
         let (ha, hb) = (helmholtz(&a), helmholtz(&b));
         eprintln!(
-            "{}: {same} of {} cells agree, Helmholtz {ha} vs {hb}",
+            "{}: {same} of {} cells agree, {same_map} on Helmholtz or not; Helmholtz {ha} vs {hb}",
+            model.name(),
+            a.len()
+        );
+        assert!(
+            same_map as f64 >= map_agreement * a.len() as f64,
+            "{}: only {same_map} of {} cells agree on Helmholtz or not",
             model.name(),
             a.len()
         );
