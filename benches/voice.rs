@@ -10,6 +10,7 @@
 //! - `steady/<model>`: fixed controls.
 //! - `glide/<model>`: f0 changes every block (a portamento over an octave and back), which
 //!   exercises the per-sample delay updates and the periodic filter redesigns.
+//! - `bowing/<model>`: bow force, speed and position change every block, as a player's do.
 //!
 //! - `body/stereo/<body>`: the instrument body on a 48 kHz stereo output (one body on the voices'
 //!   sum, copied to both channels), to set beside one voice.
@@ -102,8 +103,9 @@ fn steady(c: &mut Criterion) {
     group.finish();
 }
 
-fn glide(c: &mut Criterion) {
-    let mut group = c.benchmark_group("glide");
+/// Each model's voice with its controls set to `controls(block)` before every block.
+fn automated(c: &mut Criterion, name: &str, controls: fn(u64) -> Controls) {
+    let mut group = c.benchmark_group(name);
     group.throughput(Throughput::Elements(BLOCK as u64));
     for model in FrictionModel::ALL {
         let mut voice = sounding_voice(model);
@@ -112,10 +114,7 @@ fn glide(c: &mut Criterion) {
         group.bench_function(BenchmarkId::from_parameter(model.name()), |b| {
             b.iter(|| {
                 block += 1;
-                voice.set_controls(&Controls {
-                    f0_hz: glide_f0_hz(block),
-                    ..note()
-                });
+                voice.set_controls(&controls(block));
                 voice.process(black_box(&mut out));
                 black_box(&out);
             })
@@ -128,6 +127,29 @@ fn glide(c: &mut Criterion) {
         );
     }
     group.finish();
+}
+
+fn glide(c: &mut Criterion) {
+    automated(c, "glide", |block| Controls {
+        f0_hz: glide_f0_hz(block),
+        ..note()
+    });
+}
+
+/// A player's bowing: force, speed and position automated every block (slow sinusoids around
+/// the operating point, as `rosin rt-check` plays them), so that every control ramps all the
+/// time and the contact's size follows the force.
+fn bowing(c: &mut Criterion) {
+    automated(c, "bowing", |block| {
+        let t = block as f64 * BLOCK as f64 / HOST_RATE_HZ;
+        let sine = |hz: f64| (2.0 * std::f64::consts::PI * hz * t).sin();
+        Controls {
+            bow_force_n: 0.3 * (1.0 + 0.5 * sine(0.7)),
+            bow_velocity_m_per_s: 0.05 * (1.0 + 0.4 * sine(0.3)),
+            beta: 0.1 + 0.03 * sine(0.2),
+            ..note()
+        }
+    });
 }
 
 /// The instrument body on a 48 kHz stereo output: one body per plugin instance, on the mono sum
@@ -188,6 +210,6 @@ criterion_group! {
     config = Criterion::default()
         .warm_up_time(Duration::from_secs(1))
         .measurement_time(Duration::from_secs(3));
-    targets = steady, glide, body, design
+    targets = steady, glide, bowing, body, design
 }
 criterion_main!(benches);

@@ -56,6 +56,9 @@ pub struct ConductionKernel {
     gain0: [f64; MODES],
     c_inst: f64,
     disc: DiscFactor,
+    /// ln(ξ_j/σ_min), so that the disc factor's table position at σ_j = ξ_j·a²/D takes one
+    /// logarithm for all nodes, ln(a²/D), not one per node.
+    log_xi_over_sigma_min: [f64; MODES],
 }
 
 impl ConductionKernel {
@@ -84,6 +87,7 @@ impl ConductionKernel {
             gain0: [0.0; MODES],
             c_inst: 0.0,
             disc: DiscFactor::smoothed(delta),
+            log_xi_over_sigma_min: xi.map(|x| (x / DISC_SIGMA_MIN).ln()),
         };
         let (mut d0, mut g0) = ([0.0; MODES], [0.0; MODES]);
         k.coefficients(0.0, &mut d0, &mut g0);
@@ -124,8 +128,14 @@ impl ConductionKernel {
     #[inline]
     pub fn disc_weights(&self, a2_over_d: f64, weights: &mut [f64; MODES]) -> f64 {
         let mut gain = self.c_inst;
+        // This runs on every sample while the bow force moves; one logarithm serves all nodes.
+        let log_a2_over_d = a2_over_d.ln();
         for j in 0..MODES {
-            weights[j] = self.w[j] * self.disc.at(self.xi[j] * a2_over_d);
+            let m = self.disc.at_with_log(
+                self.xi[j] * a2_over_d,
+                self.log_xi_over_sigma_min[j] + log_a2_over_d,
+            );
+            weights[j] = self.w[j] * m;
             gain += weights[j] * self.gain0[j];
         }
         gain
@@ -362,6 +372,10 @@ fn disc_table() -> &'static [f64; DISC_TABLE_LEN] {
     })
 }
 
+/// A bound on |d ln m / d ln σ| of the disc factor (checked by a test): the factor moves by less
+/// than this share of a relative change of σ.
+pub const MAX_DISC_LOG_SLOPE: f64 = 0.3;
+
 /// The disc factor m(σ) from a table held by value (no allocation, no global access).
 #[derive(Debug, Clone, PartialEq)]
 pub struct DiscFactor {
@@ -408,6 +422,13 @@ impl DiscFactor {
     /// σ → 0 limit below it; `1 − (1 − m_max)·sqrt(σ_max/σ)` above it.
     #[inline]
     pub fn at(&self, sigma: f64) -> f64 {
+        self.at_with_log(sigma, (sigma / DISC_SIGMA_MIN).ln())
+    }
+
+    /// As [`DiscFactor::at`], given also `log_ratio` = ln(σ/σ_min) (computed by the caller, who
+    /// may share one logarithm among several σ).
+    #[inline]
+    pub fn at_with_log(&self, sigma: f64, log_ratio: f64) -> f64 {
         if !(sigma > DISC_SIGMA_MIN) {
             return self.m[0];
         }
@@ -415,7 +436,7 @@ impl DiscFactor {
             let last = self.m[DISC_TABLE_LEN - 1];
             return 1.0 - (1.0 - last) * (DISC_SIGMA_MAX / sigma).sqrt();
         }
-        let x = (sigma / DISC_SIGMA_MIN).ln() * self.inv_step;
+        let x = log_ratio * self.inv_step;
         let i = (x as usize).min(DISC_TABLE_LEN - 2);
         let f = x - i as f64;
         self.m[i] + f * (self.m[i + 1] - self.m[i])
@@ -440,6 +461,20 @@ mod tests {
             let exact = s / n as f64;
             assert!((bessel_j1(x) - exact).abs() < 2e-8, "J1({x})");
         }
+    }
+
+    #[test]
+    fn disc_factor_varies_slowly_in_log_sigma() {
+        // The heat model refreshes the disc weights only when a²/D has moved by
+        // `thermal::DISC_WEIGHT_TOLERANCE`; the weights are then off by at most that times the
+        // largest |d ln m / d ln σ|, which this bounds (smoothed table, as the kernel uses it).
+        let d = DiscFactor::smoothed(1.0);
+        let step = (DISC_SIGMA_MAX / DISC_SIGMA_MIN).ln() / (DISC_TABLE_LEN - 1) as f64;
+        let slope = (0..DISC_TABLE_LEN - 1)
+            .map(|i| (d.m[i + 1] / d.m[i]).ln().abs() / step)
+            .fold(0.0, f64::max);
+        eprintln!("largest |d ln m / d ln σ|: {slope:.4}");
+        assert!(slope < MAX_DISC_LOG_SLOPE, "{slope}");
     }
 
     #[test]

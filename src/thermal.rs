@@ -33,6 +33,12 @@ use std::sync::Arc;
 
 /// Forces below this (N) count as no contact for the geometry (avoids dividing by zero area).
 pub const MIN_CONTACT_FORCE_N: f64 = 1e-6;
+/// While the bow force moves, the contact's area and radius follow it on every sample, but the
+/// disc kernel's node weights (eleven table lookups) are computed again only once a²/D, which is
+/// proportional to the force, has moved by this share since they were: they are then off by at
+/// most this times [`crate::kernel::MAX_DISC_LOG_SLOPE`], 3e-5, below the 1e-4 accuracy of the
+/// disc factor's own table.
+pub const DISC_WEIGHT_TOLERANCE: f64 = 1e-4;
 
 /// Coefficients of the thermal contact for one time step (pure function of config and rate).
 #[derive(Debug, Clone, PartialEq)]
@@ -104,6 +110,8 @@ pub struct ThermalContact {
     inv_radius: f64,
     radius: f64,
     string_weights: [f64; MODES],
+    /// The a²/D the disc weights were computed for (NaN: not yet).
+    weights_a2_over_d: f64,
     string_gain: f64,
     string_steady: f64,
 }
@@ -125,6 +133,7 @@ impl ThermalContact {
             inv_radius: 0.0,
             radius: 0.0,
             string_weights: [0.0; MODES],
+            weights_a2_over_d: f64::NAN,
             string_gain: 0.0,
             string_steady: 0.0,
         };
@@ -163,7 +172,11 @@ impl ThermalContact {
             match coeffs.string_conduction {
                 StringConduction::Disc => {
                     let a2_over_d = self.radius * self.radius / coeffs.d_string;
-                    self.string_gain = k.disc_weights(a2_over_d, &mut self.string_weights);
+                    let moved = a2_over_d / self.weights_a2_over_d - 1.0;
+                    if !(moved.abs() <= DISC_WEIGHT_TOLERANCE) {
+                        self.string_gain = k.disc_weights(a2_over_d, &mut self.string_weights);
+                        self.weights_a2_over_d = a2_over_d;
+                    }
                     self.string_steady = DISC_STEADY_FACTOR * coeffs.k_string * self.inv_radius;
                 }
                 StringConduction::OneDimensional => {

@@ -1,5 +1,6 @@
-//! Reference renders: what the engine played before a change that reorders its arithmetic (for
-//! speed) but not its physics, kept as WAV files in `tests/golden/`, against what it plays now.
+//! Reference renders: what the engine played before changes made for speed that reorder its
+//! arithmetic or approximate within a stated bound, but leave its physics alone, kept as WAV
+//! files in `tests/golden/`, against what it plays now.
 //!
 //! A bit-identical check is the `tests/techniques.rs` hashes; this one allows the rounding of a
 //! reordered sum or filter section to differ (about 1e-16 relative per operation, in f64) and
@@ -18,11 +19,12 @@ const BLOCK: usize = 64;
 const BLOCKS: usize = 300;
 /// Largest difference allowed from the reference, relative to its peak. Reordering the kernel
 /// sums and filter sections (2026-12-24) left every f32 sample of the three renders identical;
-/// a stick-slip decision that a rounding difference tips one sample earlier or later would
-/// change a few samples by far less than this. A change of the physics is far larger: 0.1 % on
-/// the DC loss (`rosin::reflection::DC_LOSS_FRACTION`) moves the thermal renders by 7–8e-5 of the
-/// peak and the friction curve's by 0.36.
-const TOLERANCE: f64 = 1e-6;
+/// refreshing the heat model's disc weights only once the force has moved by
+/// `rosin::thermal::DISC_WEIGHT_TOLERANCE` (the same day; the force glides here) moved the thermal
+/// renders by up to 1.7e-6 of the peak. A change of the physics is far larger: 0.1 % on the DC
+/// loss (`rosin::reflection::DC_LOSS_FRACTION`) moves the thermal renders by 7–8e-5 of the peak
+/// and the friction curve's by 0.36.
+const TOLERANCE: f64 = 1e-5;
 
 fn reference_path(model: FrictionModel, quality: Quality) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!(
