@@ -193,7 +193,10 @@ impl ThermalCalibration {
     /// [`ThermalCalibration::compute`]'s, which takes about 5 ms, and every string, research run
     /// and plugin voice of one contact uses the same one. The last [`SHARED_CAPACITY`]
     /// parameter sets are kept. Allocates and locks; never call it on the audio thread.
-    pub fn shared(curve: &FrictionCurve, contact: &ContactConfig) -> Result<Arc<Self>, ConfigError> {
+    pub fn shared(
+        curve: &FrictionCurve,
+        contact: &ContactConfig,
+    ) -> Result<Arc<Self>, ConfigError> {
         // Held while computing, so that threads asking for the same table wait for one
         // computation instead of each making it. A panic elsewhere cannot leave the list
         // inconsistent (it is only pushed to and removed from), so a poisoned lock is used.

@@ -39,7 +39,25 @@ use std::f64::consts::PI;
 pub const LOSS_REFIT_RELATIVE: f64 = 0.01;
 /// As [`LOSS_REFIT_RELATIVE`], for β: the loop's length, and so its total loss, does not change
 /// with β, only the share of the bridge segment, which the finger segment's fit makes up for.
+/// This is the least move that refits; each string waits for a move of its own between this
+/// and twice it ([`beta_refit_threshold`]).
 pub const LOSS_REFIT_BETA_RELATIVE: f64 = 0.05;
+
+/// The relative move of β that refits the losses of a string last fitted at `f0_hz`: between
+/// [`LOSS_REFIT_BETA_RELATIVE`] and twice it, spread over the pitches. All the voices of a
+/// plugin follow one bow-position parameter, and with one threshold every sounding voice would
+/// refit in the same block (24 µs each: 1.5 ms for 64 voices, over the deadline of a 64-sample
+/// block); spread so, a chord's voices refit at different moments of the stroke. The spread is
+/// a Weyl sequence in the pitch (the golden ratio's fractional part per semitone), so notes a
+/// semitone or any interval apart get well-separated thresholds; it depends on nothing but the
+/// pitch, so renders stay reproducible. A refit that comes later is harmless: moving the bow
+/// moves loss between the two segments while the loop's total, which sets every mode's decay,
+/// stays put (the delays are retuned at every design either way).
+pub fn beta_refit_threshold(f0_hz: f64) -> f64 {
+    let semitones = 12.0 * f0_hz.log2();
+    let spread = (semitones * 0.618_033_988_749_894_8).rem_euclid(1.0);
+    LOSS_REFIT_BETA_RELATIVE * (1.0 + spread)
+}
 
 /// Room (samples) kept for the bridge segment's loss-filter delay when β is clamped (the
 /// band-limit delay is added to it).
@@ -425,7 +443,7 @@ impl Waveguide {
         let refit = match self.loss_fitted_for {
             Some((f, b)) => {
                 (f0_hz / f - 1.0).abs() > LOSS_REFIT_RELATIVE
-                    || (beta / b - 1.0).abs() > LOSS_REFIT_BETA_RELATIVE
+                    || (beta / b - 1.0).abs() > beta_refit_threshold(f)
             }
             None => true,
         };

@@ -95,3 +95,24 @@ fn voice_state_fits_in_256_kib() {
         }
     }
 }
+
+#[test]
+fn the_voices_of_a_chord_refit_their_losses_at_different_moments_of_a_bow_move() {
+    // All voices follow one bow-position parameter; each refits its losses once β has moved by
+    // its own threshold, so that they do not all refit in one block (24 µs each).
+    use rosin::waveguide::{beta_refit_threshold, LOSS_REFIT_BETA_RELATIVE};
+    let mut t: Vec<f64> = (0..12)
+        .map(|n| beta_refit_threshold(146.83 * (n as f64 / 12.0).exp2()))
+        .collect();
+    for &x in &t {
+        assert!(
+            (LOSS_REFIT_BETA_RELATIVE..2.0 * LOSS_REFIT_BETA_RELATIVE).contains(&x),
+            "{x}"
+        );
+    }
+    t.sort_by(f64::total_cmp);
+    let closest = t.windows(2).map(|w| w[1] - w[0]).fold(f64::MAX, f64::min);
+    // The twelve notes of an octave: no two thresholds within 0.25 % of each other (spaced
+    // evenly over the 5 % range they would be 0.42 % apart).
+    assert!(closest > 0.0025, "{t:?}");
+}

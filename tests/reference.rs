@@ -21,7 +21,10 @@ const BLOCKS: usize = 300;
 /// sums and filter sections (2026-12-24) left every f32 sample of the three renders identical;
 /// refreshing the heat model's disc weights only once the force has moved by
 /// `rosin::thermal::DISC_WEIGHT_TOLERANCE` (the same day; the force glides here) moved the thermal
-/// renders by up to 1.7e-6 of the peak. A change of the physics is far larger: 0.1 % on the DC
+/// renders by up to 1.7e-6 of the peak. The references were recorded again (the same day) when
+/// each string's β refit threshold was spread over the pitches
+/// (`rosin::waveguide::beta_refit_threshold`): the β glide here refits the losses at other
+/// moments, which moved the renders by up to 2.7e-3 of the peak. A change of the physics is far larger: 0.1 % on the DC
 /// loss (`rosin::reflection::DC_LOSS_FRACTION`) moves the thermal renders by 7–8e-5 of the peak
 /// and the friction curve's by 0.36.
 const TOLERANCE: f64 = 1e-5;
@@ -105,7 +108,10 @@ fn renders_match_the_references() {
             .zip(&got)
             .map(|(&a, &b)| (f64::from(a) - f64::from(b)).abs())
             .enumerate()
-            .fold((0.0, 0), |(m, i), (j, d)| if d > m { (d, j) } else { (m, i) });
+            .fold(
+                (0.0, 0),
+                |(m, i), (j, d)| if d > m { (d, j) } else { (m, i) },
+            );
         eprintln!(
             "{} {quality:?}: largest difference {:.2e} of the peak ({peak:.3} N), at sample {at}",
             model.name(),

@@ -762,22 +762,25 @@ fn automation_hash(
 fn voices_that_never_pluck_or_touch_are_bit_identical_to_before() {
     // Hashes first recorded with the engine before plucks and touches existed (commit 6f52fc1),
     // and recorded again when the string became constant-Q (its loss filters changed the
-    // sound; tests/string.rs): what this guards is that calls which do nothing change nothing.
+    // sound; tests/string.rs) and when each string's β refit threshold was spread over the
+    // pitches (`rosin::waveguide::beta_refit_threshold`; the β automation here refits at other
+    // moments): what this guards is that calls which do nothing change nothing.
     let before = [
         (
             FrictionModel::Thermal,
             Quality::Draft,
-            0x2341_4d0b_f422_93c9u64,
+            0x7cf6_3216_a3a2_2195u64,
         ),
         (
             FrictionModel::Thermal,
             Quality::Normal,
-            0xf61d_7df0_61f8_c193,
+            0x4fad_2558_b8ec_1d8d,
         ),
-        (FrictionModel::Curve, Quality::High, 0x41c2_8c93_3d7e_3790),
+        (FrictionModel::Curve, Quality::High, 0x5820_584b_8017_0c58),
     ];
     for (model, quality, hash) in before {
         let plain = automation_hash(model, quality, |_, _| {});
+        eprintln!("{} {quality:?}: {plain:#018x}", model.name());
         assert_eq!(
             plain,
             hash,
