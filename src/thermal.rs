@@ -110,7 +110,7 @@ pub struct ThermalContact {
     inv_radius: f64,
     radius: f64,
     string_weights: [f64; MODES],
-    /// The a²/D the disc weights were computed for (NaN: not yet).
+    /// The a²/D the disc weights were computed for (0: not yet).
     weights_a2_over_d: f64,
     string_gain: f64,
     string_steady: f64,
@@ -133,7 +133,7 @@ impl ThermalContact {
             inv_radius: 0.0,
             radius: 0.0,
             string_weights: [0.0; MODES],
-            weights_a2_over_d: f64::NAN,
+            weights_a2_over_d: 0.0,
             string_gain: 0.0,
             string_steady: 0.0,
         };

@@ -48,9 +48,9 @@ pub const LOSS_REFIT_BETA_RELATIVE: f64 = 0.05;
 /// plugin follow one bow-position parameter, and with one threshold every sounding voice would
 /// refit in the same block (24 µs each: 1.5 ms for 64 voices, over the deadline of a 64-sample
 /// block); spread so, a chord's voices refit at different moments of the stroke. The spread is
-/// a Weyl sequence in the pitch (the golden ratio's fractional part per semitone), so notes a
-/// semitone or any interval apart get well-separated thresholds; it depends on nothing but the
-/// pitch, so renders stay reproducible. A refit that comes later is harmless: moving the bow
+/// a Weyl sequence in the pitch (the golden ratio's fractional part per semitone), so the
+/// twelve notes of an octave get thresholds at least 0.28 % apart (`tests/glide.rs`); it
+/// depends on nothing but the pitch, so renders stay reproducible. A refit that comes later is harmless: moving the bow
 /// moves loss between the two segments while the loop's total, which sets every mode's decay,
 /// stays put (the delays are retuned at every design either way).
 pub fn beta_refit_threshold(f0_hz: f64) -> f64 {
