@@ -191,8 +191,8 @@ impl ThermalCalibration {
 
     /// The table for these parameters, computed once per process and shared: equal to
     /// [`ThermalCalibration::compute`]'s, which takes about 5 ms, and every string, research run
-    /// and plugin voice of one contact uses the same one. The last [`SHARED_CAPACITY`]
-    /// parameter sets are kept. Allocates and locks; never call it on the audio thread.
+    /// and plugin voice of one contact uses the same one. The last eight parameter sets are
+    /// kept. Allocates and locks; never call it on the audio thread.
     pub fn shared(
         curve: &FrictionCurve,
         contact: &ContactConfig,
