@@ -15,10 +15,11 @@
 //! - `body/stereo/<body>`: the instrument body on a 48 kHz stereo output (one body on the voices'
 //!   sum, copied to both channels), to set beside one voice.
 //!
-//! - `design/{retune,refit}/<rate>`: one redesign of the string's reflection filters
+//! - `design/{retune,refit,refit_beta}/<rate>`: one redesign of the string's reflection filters
 //!   (`Waveguide::design`, on the audio thread whenever f0 or β moves): a retune (f0 moved by
-//!   0.1 %: delays and dispersion only) and a refit (f0 moved by 5 %: the constant-Q losses fitted
-//!   again), at 48, 96 and 192 kHz internal.
+//!   0.1 %: delays and dispersion only), a refit (f0 moved by 5 %: the constant-Q losses fitted
+//!   again) and a refit for β alone (moved by 15 % at the same f0), at 48, 96 and 192 kHz
+//!   internal.
 //!
 //! Run with `cargo bench --bench voice` (add `-- --quick` for a short run). Criterion prints the
 //! time per block and the throughput in elements per second; the time per voice-sample is
@@ -189,15 +190,29 @@ fn design(c: &mut Criterion) {
     use rosin::config::StringConfig;
     use rosin::waveguide::Waveguide;
     let mut group = c.benchmark_group("design");
-    for (what, step) in [("retune", 0.001), ("refit", 0.05)] {
+    // (f0, β) of call `i`: each case walks over ten steps and jumps back, so every call moves
+    // by at least one step.
+    let cases: [(&str, fn(u32) -> (f64, f64)); 3] = [
+        ("retune", |i| {
+            (GLIDE_LOW_HZ * (1.0 + 0.001 * f64::from(i)), 0.1)
+        }),
+        ("refit", |i| {
+            (GLIDE_LOW_HZ * (1.0 + 0.05 * f64::from(i)), 0.1)
+        }),
+        // β by 15 % a step, past every string's refit threshold (at most 10 %).
+        ("refit_beta", |i| {
+            (GLIDE_LOW_HZ, 0.1 * 1.15f64.powi(i as i32))
+        }),
+    ];
+    for (what, at) in cases {
         for fs in [48_000.0, 96_000.0, 192_000.0] {
             let mut wg = Waveguide::new(&StringConfig::default(), fs);
             let mut i = 0u32;
             group.bench_function(BenchmarkId::new(what, fs as u32), |b| {
                 b.iter(|| {
-                    // f0 walks over ten steps and back, so every call moves it by one step.
                     i = (i + 1) % 10;
-                    wg.design(black_box(GLIDE_LOW_HZ * (1.0 + step * f64::from(i))), 0.1);
+                    let (f0, beta) = at(i);
+                    wg.design(black_box(f0), black_box(beta));
                 })
             });
         }

@@ -85,6 +85,39 @@ pub struct Segment {
     filter_delay_samples: f64,
 }
 
+/// The band limit's group delay and loss (nepers) at the points of a loss fit's grid. They
+/// depend only on the grid's lowest frequency (the loop's fundamental), so a refit for a new β
+/// at the same pitch, the common one (β automated on a held note), reuses them: they are about
+/// a fifth of a refit's work.
+#[derive(Debug, Clone, PartialEq)]
+struct BandAtGrid {
+    f_lo_hz: f64,
+    grid: FitGrid,
+    group: [f64; LOSS_FIT_POINTS],
+    nepers: [f64; LOSS_FIT_POINTS],
+}
+
+impl BandAtGrid {
+    fn new(f_lo_hz: f64, fs: f64, band: &BandLimit) -> Self {
+        let grid = FitGrid::new(f_lo_hz, fs);
+        Self {
+            f_lo_hz,
+            grid,
+            group: core::array::from_fn(|m| band.group_delay_at(&grid.points[m])),
+            nepers: core::array::from_fn(|m| band.nepers_at(&grid.points[m])),
+        }
+    }
+
+    /// A copy of `cache` for the grid from `f_lo_hz` at `fs` Hz, computed again if it holds
+    /// another one (no allocation: the arrays are copied).
+    fn cached(cache: &mut Option<Self>, f_lo_hz: f64, fs: f64, band: &BandLimit) -> Self {
+        match cache {
+            Some(c) if c.f_lo_hz == f_lo_hz => c.clone(),
+            _ => cache.insert(Self::new(f_lo_hz, fs, band)).clone(),
+        }
+    }
+}
+
 /// The filter states of a primed segment ([`Segment::add_wave`]), to be added to its lane.
 type Primed = (BandLimitState, ConstantQLossState, AllpassCascade);
 
@@ -360,6 +393,9 @@ pub struct Waveguide {
     designed_once: bool,
     /// The (f0, β) the loss filters were last fitted for.
     loss_fitted_for: Option<(f64, f64)>,
+    /// The band limit on the last transverse and torsional fit grids.
+    band_at_fit: Option<BandAtGrid>,
+    band_at_torsional_fit: Option<BandAtGrid>,
     /// The string's own f0, designed for at construction and after [`Waveguide::clear`].
     initial_f0_hz: f64,
 }
@@ -398,6 +434,8 @@ impl Waveguide {
             touch_effective: 0.0,
             designed_once: false,
             loss_fitted_for: None,
+            band_at_fit: None,
+            band_at_torsional_fit: None,
             initial_f0_hz: string.f0_hz,
         };
         wg.design(string.f0_hz, 0.1);
@@ -482,13 +520,14 @@ impl Waveguide {
         let w0 = 2.0 * PI * f0_hz / fs;
         // Each segment's round-trip group delay (samples) with its band limit and allpass: the
         // loss per round trip that gives every mode the set Q is ω·τ_g(ω)/(2Q).
-        let grid = FitGrid::new(f0_hz, fs);
+        let BandAtGrid {
+            grid,
+            group: band_group,
+            nepers: band_nepers,
+            ..
+        } = BandAtGrid::cached(&mut self.band_at_fit, f0_hz, fs, &band);
         let fixed_w0 = |a: f64| band.phase_delay(w0) + stages * allpass_phase_delay(a, w0);
         let (tb, tf) = (beta * loop_samples, (1.0 - beta) * loop_samples);
-        let band_group: [f64; LOSS_FIT_POINTS] =
-            core::array::from_fn(|m| band.group_delay_at(&grid.points[m]));
-        let band_nepers: [f64; LOSS_FIT_POINTS] =
-            core::array::from_fn(|m| band.nepers_at(&grid.points[m]));
         let group = |total: f64, a: f64| -> [f64; LOSS_FIT_POINTS] {
             let line = total - fixed_w0(a);
             core::array::from_fn(|m| {
@@ -531,12 +570,15 @@ impl Waveguide {
         let torsional_loop = fs / f0_hz * self.torsion_ratio;
         let (tb, tf) = (beta * torsional_loop, (1.0 - beta) * torsional_loop);
         let wt = 2.0 * PI * ft / fs;
-        let grid = FitGrid::new(ft, fs);
-        let band_nepers: [f64; LOSS_FIT_POINTS] =
-            core::array::from_fn(|m| band.nepers_at(&grid.points[m]));
+        let BandAtGrid {
+            grid,
+            group: band_group,
+            nepers: band_nepers,
+            ..
+        } = BandAtGrid::cached(&mut self.band_at_torsional_fit, ft, fs, &band);
         let group = |total: f64| -> [f64; LOSS_FIT_POINTS] {
             let line = total - band.phase_delay(wt);
-            core::array::from_fn(|m| line + band.group_delay_at(&grid.points[m]))
+            core::array::from_fn(|m| line + band_group[m])
         };
         let (bridge_loss, finger_loss) = design_pair(
             &grid,
@@ -749,6 +791,8 @@ impl Waveguide {
         // designs exactly as a new one (a fit depends on the read positions of the last).
         self.designed_once = false;
         self.loss_fitted_for = None;
+        self.band_at_fit = None;
+        self.band_at_torsional_fit = None;
         self.design(self.initial_f0_hz, 0.1);
     }
 
