@@ -192,7 +192,8 @@ fn design(c: &mut Criterion) {
     let mut group = c.benchmark_group("design");
     // (f0, β) of call `i`: each case walks over ten steps and jumps back, so every call moves
     // by at least one step.
-    let cases: [(&str, fn(u32) -> (f64, f64)); 3] = [
+    type At = fn(u32) -> (f64, f64);
+    let cases: [(&str, At); 3] = [
         ("retune", |i| {
             (GLIDE_LOW_HZ * (1.0 + 0.001 * f64::from(i)), 0.1)
         }),
