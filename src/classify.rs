@@ -61,8 +61,8 @@
 //!   eighth-order Butterworth per reflection, [`crate::config::StringConfig::band_limit_hz`];
 //!   physics.md §3.3's 10 kHz two-pole filter before) it is 47–48 µs at 192 kHz and above,
 //!   51 µs at 96 kHz and 59 µs at 48 kHz (the bilinear transform's phase warping at 0.25·fs):
-//!   0.0070, 0.0075 and 0.0086 P0 at 146.8 Hz. The constant-Q loss adds a Lorentzian spread of only
-//!   P0/(2Q) = 0.001 P0 at Q = 500 and is left out.
+//!   0.0070, 0.0075 and 0.0086 P0 at 146.8 Hz. The constant-Q loss adds a Lorentzian spread of
+//!   only P0/(2Q) = 0.001 P0 at Q = 500 and is left out.
 //! - **Upper bound 3β + w_L.** The friction law rounds the corner further (the thermal model
 //!   more than the friction curve, W03 Figs. 2–3): its edges get a width w beyond the losses'.
 //!   While w ≤ β the edges do not overlap and the slip has a plateau at the full step H = v_b/β.

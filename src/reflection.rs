@@ -586,9 +586,9 @@ pub fn design_constant_q(
     // The low cut, at the lowest corner, gives DC a share of the loss at the lowest point (the
     // loop fundamental); the shelves fit what is left.
     let low_cut = Shelf::low_cut((-c_lo).exp(), DC_LOSS_FRACTION * goal[0].max(0.0));
+    let cut_dc = -(low_cut.g * (1.0 - low_cut.z) / (1.0 - low_cut.p)).ln();
     let goal: [f64; M] = core::array::from_fn(|m| {
-        let cut = -(low_cut.g * (1.0 - low_cut.z) / (1.0 - low_cut.p)).ln()
-            + shelf_nepers(low_cut.p, low_cut.z, cosw[m]);
+        let cut = cut_dc + shelf_nepers(low_cut.p, low_cut.z, cosw[m]);
         (goal[m] - cut).max(0.0)
     });
     let weight: [f64; M] = reference.map(|r| 1.0 / r.max(1e-12));

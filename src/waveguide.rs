@@ -50,9 +50,9 @@ pub const LOSS_REFIT_BETA_RELATIVE: f64 = 0.05;
 /// block); spread so, a chord's voices refit at different moments of the stroke. The spread is
 /// a Weyl sequence in the pitch (the golden ratio's fractional part per semitone), so the
 /// twelve notes of an octave get thresholds at least 0.28 % apart (`tests/glide.rs`); it
-/// depends on nothing but the pitch, so renders stay reproducible. A refit that comes later is harmless: moving the bow
-/// moves loss between the two segments while the loop's total, which sets every mode's decay,
-/// stays put (the delays are retuned at every design either way).
+/// depends on nothing but the pitch, so renders stay reproducible. A refit that comes later is
+/// harmless: moving the bow moves loss between the two segments while the loop's total, which
+/// sets every mode's decay, stays put (the delays are retuned at every design either way).
 pub fn beta_refit_threshold(f0_hz: f64) -> f64 {
     let semitones = 12.0 * f0_hz.log2();
     let spread = (semitones * 0.618_033_988_749_894_8).rem_euclid(1.0);
