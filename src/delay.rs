@@ -49,7 +49,12 @@ impl Tap {
     }
 }
 
-/// A ring buffer of past samples.
+/// Samples at the start of the ring kept again after its end, so that the interpolator's four
+/// taps are always four neighbours in memory, one slice, even where they wrap.
+const MIRROR: usize = 3;
+
+/// A ring buffer of past samples: a power-of-two ring, followed by a copy of its first
+/// [`MIRROR`] samples.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DelayLine {
     buf: Vec<f32>,
@@ -63,7 +68,7 @@ impl DelayLine {
         let len =
             (max_delay_samples.max(MIN_DELAY_SAMPLES).ceil() as usize + 4).next_power_of_two();
         Self {
-            buf: vec![0.0; len],
+            buf: vec![0.0; len + MIRROR],
             mask: len - 1,
             write: 0,
         }
@@ -71,7 +76,7 @@ impl DelayLine {
 
     /// Largest delay (samples) that can be read.
     pub fn max_delay(&self) -> f64 {
-        (self.buf.len() - 3) as f64
+        (self.mask + 1 - 3) as f64
     }
 
     /// Memory held (bytes).
@@ -82,8 +87,17 @@ impl DelayLine {
     /// Appends one sample (tiny values flushed to zero).
     #[inline]
     pub fn push(&mut self, x: f64) {
-        self.buf[self.write] = crate::flush(x) as f32;
+        self.store(self.write, crate::flush(x) as f32);
         self.write = (self.write + 1) & self.mask;
+    }
+
+    /// Writes ring position `i` (< the ring's length), and its copy after the end if it has one.
+    #[inline(always)]
+    fn store(&mut self, i: usize, x: f32) {
+        self.buf[i] = x;
+        if i < MIRROR {
+            self.buf[self.mask + 1 + i] = x;
+        }
     }
 
     /// The signal `delay` samples in the past (1 = the last push), clamped to
@@ -117,9 +131,10 @@ impl DelayLine {
     /// Reads through a precomputed interpolator.
     #[inline(always)]
     pub fn read_tap(&self, tap: &Tap) -> f64 {
-        let m = self.mask;
-        let base = self.write.wrapping_sub(tap.newest);
-        let x = |k: usize| self.buf[base.wrapping_sub(k) & m] as f64;
+        // The oldest of the four taps; the other three follow it in memory (the mirror).
+        let oldest = self.write.wrapping_sub(tap.newest + 3) & self.mask;
+        let x = &self.buf[oldest..oldest + 4];
+        let x = |age: usize| x[3 - age] as f64;
         tap.h[0] * x(0) + tap.h[1] * x(1) + tap.h[2] * x(2) + tap.h[3] * x(3)
     }
 
@@ -127,7 +142,7 @@ impl DelayLine {
     /// string.
     pub fn add_at(&mut self, age: usize, x: f64) {
         let i = self.write.wrapping_sub(age) & self.mask;
-        self.buf[i] += x as f32;
+        self.store(i, self.buf[i] + x as f32);
     }
 
     /// The sample pushed `age` steps ago (1 = the last push), without interpolation; used by a
@@ -142,7 +157,7 @@ impl DelayLine {
     #[inline(always)]
     pub fn set_at(&mut self, age: usize, x: f64) {
         let i = self.write.wrapping_sub(age) & self.mask;
-        self.buf[i] = crate::flush(x) as f32;
+        self.store(i, crate::flush(x) as f32);
     }
 
     /// Zeroes the contents.
@@ -154,5 +169,49 @@ impl DelayLine {
     /// Whether every stored sample is finite.
     pub fn is_finite(&self) -> bool {
         self.buf.iter().all(|x| x.is_finite())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every read, across many wraps of a short ring and with samples changed in place at the
+    /// ring's start (whose copies the mirror holds), sees the samples a plain history holds.
+    #[test]
+    fn reads_across_the_wrap_match_a_plain_history() {
+        let mut d = DelayLine::new(5.0);
+        let ring = d.mask + 1;
+        assert_eq!(ring, 16);
+        let mut history: Vec<f32> = Vec::new();
+        for n in 0..200 {
+            let x = (n as f64 * 0.37).sin() + n as f64;
+            d.push(x);
+            history.push(x as f32);
+            if n >= 8 && n % 7 == 3 {
+                // Change the sample pushed 2 steps ago, and add to the one 5 steps ago.
+                d.set_at(2, -x);
+                let i = history.len() - 2;
+                history[i] = -x as f32;
+                d.add_at(5, 0.5);
+                let i = history.len() - 5;
+                history[i] += 0.5f32;
+            }
+            let max = d.max_delay();
+            assert_eq!(max, (ring - 3) as f64);
+            let mut delay = MIN_DELAY_SAMPLES;
+            while delay <= max.min(history.len() as f64 - 2.0) {
+                let tap = d.tap(delay);
+                let at = |age: usize| history[history.len() - age] as f64;
+                let i = tap.newest;
+                let expected = tap.h[0] * at(i)
+                    + tap.h[1] * at(i + 1)
+                    + tap.h[2] * at(i + 2)
+                    + tap.h[3] * at(i + 3);
+                assert_eq!(d.read_tap(&tap), expected, "n {n}, delay {delay}");
+                assert_eq!(d.at(i), at(i));
+                delay += 0.75;
+            }
+        }
     }
 }
