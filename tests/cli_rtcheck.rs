@@ -76,6 +76,22 @@ fn harness_meets_deadlines_with_live_control() {
     assert!(wakeup["count"].as_u64().unwrap() > blocks / 2, "{r}");
     assert!(wakeup["p50_us"].as_f64().unwrap() <= wakeup["max_us"].as_f64().unwrap());
     assert!(r["trials_per_step"].is_null());
+    // The blocks' CPU time: the audio thread runs its blocks, so their CPU time is most of
+    // their wall-clock time (it can exceed it by the clock reads, a few µs) and no block's
+    // exceeds its wall time by more than that.
+    let cpu = &r["cpu_time"];
+    let (cpu_p50, cpu_max) = (
+        cpu["p50_us"].as_f64().unwrap(),
+        cpu["max_us"].as_f64().unwrap(),
+    );
+    assert!(cpu_p50 > 0.5 * p50 && cpu_p50 < p50 + 20.0, "{r}");
+    assert!(cpu_max <= r["max_us"].as_f64().unwrap() + 20.0, "{r}");
+    // The machine's speed, from one voice rendered alone before and after: a plausible cost
+    // per voice-sample (the quiet machine's bench gives about 90 ns).
+    for key in ["before_ns_per_voice_sample", "after_ns_per_voice_sample"] {
+        let ns = r["speed"][key].as_f64().unwrap();
+        assert!(ns > 5.0 && ns < 20_000.0, "{key} {ns}: {r}");
+    }
 }
 
 #[test]

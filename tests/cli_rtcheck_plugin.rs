@@ -101,6 +101,8 @@ fn plugin_meets_deadlines_with_live_control() {
         "peak",
         "through_plugin",
         "plugin_voice_capacity",
+        "cpu_time",
+        "speed",
     ] {
         assert!(r.get(key).is_some(), "{key} missing from {r}");
     }
@@ -114,6 +116,14 @@ fn plugin_meets_deadlines_with_live_control() {
     assert!(num("peak") > 1e-3, "the plugin is silent: {r}");
     assert_eq!(num("faults"), 0.0, "{r}");
     assert!(num("plugin_voice_capacity") >= 8.0, "{r}");
+    // The blocks' CPU time and the machine's speed, measured as on the engine path.
+    let cpu_p50 = r["cpu_time"]["p50_us"].as_f64().unwrap();
+    assert!(
+        cpu_p50 > 0.5 * num("p50_us") && cpu_p50 < num("p50_us") + 20.0,
+        "{r}"
+    );
+    let ns = r["speed"]["before_ns_per_voice_sample"].as_f64().unwrap();
+    assert!(ns > 5.0 && ns < 20_000.0, "{r}");
     // Swaps at 0.25, 0.75, 1.25 and 1.75 s: a friction-model change, an instrument change, a
     // state load, a friction-model change. Notes and retunings were delivered, every block was
     // metered.

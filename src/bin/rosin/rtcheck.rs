@@ -124,6 +124,11 @@ pub struct Report {
     pub pinning: String,
     /// How late the audio thread woke for its blocks (the host's tail, not the engine's work).
     pub wakeup: WakeStats,
+    /// The audio thread's own CPU time per block (the block times without the time it did not
+    /// run).
+    pub cpu_time: CpuTimeStats,
+    /// The machine's speed just before and after the run, from the same reference work.
+    pub speed: SpeedStats,
     /// With --find-max: trials per voice count, whose median p99.9 decides; else null.
     pub trials_per_step: Option<usize>,
     /// Instrument swaps completed through the wait-free hand-over.
@@ -165,27 +170,104 @@ pub(crate) struct Meter {
 
 /// The real-time section of one block, as both audio loops (engine and plugin) measure it:
 /// timed, and inside RealtimeSanitizer's real-time context with the `rtsan` feature.
-pub(crate) struct BlockClock(Instant);
+pub(crate) struct BlockClock {
+    wall: Instant,
+    cpu_ns: u64,
+}
+
+/// One block's times (ns).
+#[derive(Clone, Copy)]
+pub(crate) struct BlockTime {
+    /// Wall-clock time from the block's start to its end: what the deadline is about.
+    pub(crate) wall: u32,
+    /// The audio thread's own CPU time over the block: the work, without the time the thread
+    /// did not run.
+    pub(crate) cpu: u32,
+}
+
+/// The calling thread's CPU time (ns), `CLOCK_THREAD_CPUTIME_ID` (a system call, not an
+/// allocation or a lock; made outside the real-time context).
+fn thread_cpu_ns() -> u64 {
+    let t = rustix::time::clock_gettime(rustix::time::ClockId::ThreadCPUTime);
+    (t.tv_sec as u64).saturating_mul(1_000_000_000) + t.tv_nsec as u64
+}
 
 impl BlockClock {
-    /// Starts the clock and enters the real-time context.
+    /// Starts the clocks and enters the real-time context.
     pub(crate) fn start() -> Self {
-        let t0 = Instant::now();
+        let cpu_ns = thread_cpu_ns();
+        let wall = Instant::now();
         #[cfg(feature = "rtsan")]
         rtsan_standalone::realtime_enter();
-        Self(t0)
+        Self { wall, cpu_ns }
     }
 
     /// Ends the block: makes the RTSan self-test's deliberate allocation if `self_test`, leaves
-    /// the real-time context and returns the block's time (ns).
-    pub(crate) fn stop(self, self_test: bool) -> u32 {
+    /// the real-time context and returns the block's times.
+    pub(crate) fn stop(self, self_test: bool) -> BlockTime {
         if self_test {
             // A deliberate violation: RealtimeSanitizer must abort here.
             std::hint::black_box(Vec::<u8>::with_capacity(64));
         }
         #[cfg(feature = "rtsan")]
         rtsan_standalone::realtime_exit();
-        self.0.elapsed().as_nanos().min(u32::MAX as u128) as u32
+        let wall = self.wall.elapsed().as_nanos().min(u32::MAX as u128) as u32;
+        let cpu = thread_cpu_ns().saturating_sub(self.cpu_ns);
+        BlockTime {
+            wall,
+            cpu: cpu.min(u32::MAX as u64) as u32,
+        }
+    }
+}
+
+/// Host-rate audio the speed reference renders untimed first (s), to bring the voice into the
+/// caches, and then timed (s).
+const REFERENCE_WARM_S: f64 = 0.05;
+const REFERENCE_TIMED_S: f64 = 0.25;
+
+/// The machine's speed at the time of a run: the same work before and after it.
+pub(crate) struct SpeedReference {
+    voice: Voice,
+    scratch: Vec<f32>,
+    warm: usize,
+    timed: usize,
+}
+
+impl SpeedReference {
+    /// One voice of `config` at `rate`, to be bowed alone at the paper's operating point
+    /// (0.3 N, 0.05 m/s, β = 0.1, the open string). Allocates: build it off the audio thread.
+    pub(crate) fn new(config: &VoiceConfig, rate: f64, block: usize) -> Result<Self, CliError> {
+        let voice = Voice::new(config, rate).map_err(|e| CliError::input(e.to_string()))?;
+        Ok(Self {
+            voice,
+            scratch: vec![0.0; block],
+            warm: ((REFERENCE_WARM_S * rate) as usize).div_ceil(block),
+            timed: ((REFERENCE_TIMED_S * rate) as usize).div_ceil(block).max(1),
+        })
+    }
+
+    /// Renders the reference note from silence and returns the cost of its timed part (ns per
+    /// voice-sample). Every call does the same work (the voice is reset, bit-identical), so
+    /// its changes are the machine's. No allocation.
+    pub(crate) fn measure(&mut self) -> f64 {
+        self.voice.reset();
+        let f0_hz = self.voice.string().string_config().f0_hz;
+        self.voice.set_controls(&Controls {
+            bow_force_n: 0.3,
+            bow_velocity_m_per_s: 0.05,
+            beta: 0.1,
+            f0_hz,
+            bow_on: true,
+        });
+        for _ in 0..self.warm {
+            self.voice.process(&mut self.scratch);
+        }
+        let t0 = Instant::now();
+        for _ in 0..self.timed {
+            self.voice.process(&mut self.scratch);
+        }
+        std::hint::black_box(&self.scratch);
+        t0.elapsed().as_nanos() as f64 / (self.timed * self.scratch.len()) as f64
     }
 }
 
@@ -294,8 +376,16 @@ fn print_report(r: &Report) {
         r.stats.cpu_load_percent
     );
     println!(
+        "block CPU time (the audio thread's own, without the time it did not run): p50 {:.1} µs, p99 {:.1} µs, p99.9 {:.1} µs, max {:.1} µs",
+        r.cpu_time.p50_us, r.cpu_time.p99_us, r.cpu_time.p999_us, r.cpu_time.max_us
+    );
+    println!(
         "wake-up lateness (the host's share, apart from the block times): p50 {:.1} µs, p99.9 {:.1} µs, max {:.1} µs",
         r.wakeup.p50_us, r.wakeup.p999_us, r.wakeup.max_us
+    );
+    println!(
+        "machine speed: one {} voice alone cost {:.1} ns per voice-sample just before the run, {:.1} ns just after (the same work each time)",
+        r.model, r.speed.before_ns_per_voice_sample, r.speed.after_ns_per_voice_sample
     );
     println!(
         "real-time priority: {}; threads pinned: {}; {} instrument swaps, {} note/glide commands, {} meter records; {} voice faults",
@@ -426,6 +516,49 @@ impl WakeStats {
     }
 }
 
+/// The audio thread's own CPU time per block (`CLOCK_THREAD_CPUTIME_ID`): the block time
+/// without the time the thread was preempted or waited for a page. Where it matches the block
+/// time, a long block was long work: the engine's, or a core that ran slower for a while (on a
+/// virtual machine, a busy neighbour on the same physical core slows the work without stopping
+/// the thread).
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct CpuTimeStats {
+    /// Median (µs).
+    pub p50_us: f64,
+    /// 99th percentile (µs).
+    pub p99_us: f64,
+    /// 99.9th percentile (µs).
+    pub p999_us: f64,
+    /// Longest (µs).
+    pub max_us: f64,
+}
+
+impl CpuTimeStats {
+    /// Statistics of `nanos` (sorted in place).
+    pub(crate) fn of(nanos: &mut [u32]) -> Self {
+        nanos.sort_unstable();
+        Self {
+            p50_us: percentile_us(nanos, 0.5),
+            p99_us: percentile_us(nanos, 0.99),
+            p999_us: percentile_us(nanos, 0.999),
+            max_us: nanos.last().map_or(0.0, |&n| n as f64 / 1e3),
+        }
+    }
+}
+
+/// The machine's speed at the time of a run: one engine voice, bowed alone at the paper's
+/// operating point from silence, rendered on the audio thread just before the run and just
+/// after it ([`SpeedReference`]). The work is the same every time, so a change between runs
+/// is the machine's, not the engine's; on a quiet machine it is about the cost that
+/// `cargo bench --bench voice` reports for `steady/<model>`.
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct SpeedStats {
+    /// Before the run (ns per voice-sample).
+    pub before_ns_per_voice_sample: f64,
+    /// After the run (ns per voice-sample).
+    pub after_ns_per_voice_sample: f64,
+}
+
 /// Pins the audio thread to the last core and the control thread to the first, as the system
 /// allows; says what happened.
 pub(crate) struct Pinning {
@@ -481,6 +614,18 @@ impl Pinning {
             ),
         }
     }
+}
+
+/// What an audio thread measured over a run.
+pub(crate) struct AudioRun {
+    /// Each block's wall-clock time (ns).
+    pub(crate) nanos: Vec<u32>,
+    /// The blocks' CPU times.
+    pub(crate) cpu: CpuTimeStats,
+    /// The speed reference before and after.
+    pub(crate) speed: SpeedStats,
+    /// The pacer's wake-ups.
+    pub(crate) wakeup: WakeStats,
 }
 
 /// Block-time statistics of a run.
@@ -567,6 +712,7 @@ fn measure(config: &VoiceConfig, options: &RunOptions) -> Result<Report, CliErro
     let period = Duration::from_secs_f64(block as f64 / rate);
     let blocks = ((seconds * rate) / block as f64).ceil() as usize;
     let pool = build_pool(config, rate, voices)?;
+    let mut reference = SpeedReference::new(config, rate, block)?;
     // A second instrument for the swaps: the same string with a different contact.
     let mut alternate = config.clone();
     alternate.contact.mu_scale = 1.05;
@@ -597,9 +743,11 @@ fn measure(config: &VoiceConfig, options: &RunOptions) -> Result<Report, CliErro
             let mut scratch = vec![0.0f32; block];
             // Non-zero fill: every page is written (mapped) now, not by a page fault mid-run.
             let mut nanos = vec![u32::MAX; blocks];
+            let mut cpu_nanos = vec![u32::MAX; blocks];
             let s = &audio_shared;
+            let speed_before = reference.measure();
             let mut pacer = Pacer::new(period, spin, blocks);
-            for slot in nanos.iter_mut() {
+            for (slot, cpu_slot) in nanos.iter_mut().zip(cpu_nanos.iter_mut()) {
                 let clock = BlockClock::start();
                 while let Ok(cmd) = cmd_rx.pop() {
                     match cmd {
@@ -640,13 +788,24 @@ fn measure(config: &VoiceConfig, options: &RunOptions) -> Result<Report, CliErro
                     }
                 }
                 let peak = mix.iter().fold(0.0f32, |p, x| p.max(x.abs()));
-                *slot = clock.stop(self_test);
+                let time = clock.stop(self_test);
+                (*slot, *cpu_slot) = (time.wall, time.cpu);
                 let _ = meter_tx.push(Meter { peak });
                 pacer.wait();
             }
+            let speed = SpeedStats {
+                before_ns_per_voice_sample: speed_before,
+                after_ns_per_voice_sample: reference.measure(),
+            };
             s.stop.store(true, Ordering::Release);
             let faults: u64 = pool.iter().map(|v| v.fault_count()).sum();
-            (nanos, realtime, pinned, faults, pacer.wakeups())
+            let run = AudioRun {
+                nanos,
+                cpu: CpuTimeStats::of(&mut cpu_nanos),
+                speed,
+                wakeup: pacer.wakeups(),
+            };
+            (run, realtime, pinned, faults)
         })
         .map_err(|e| CliError::other(format!("cannot start the audio thread: {e}")))?;
 
@@ -732,7 +891,7 @@ fn measure(config: &VoiceConfig, options: &RunOptions) -> Result<Report, CliErro
         }
         std::thread::sleep(period);
     }
-    let (mut nanos, realtime, pinned, faults, wakeup) = audio
+    let (mut run, realtime, pinned, faults) = audio
         .join()
         .map_err(|_| CliError::other("the audio thread panicked"))?;
     if let Some(e) = swap_failed {
@@ -747,7 +906,7 @@ fn measure(config: &VoiceConfig, options: &RunOptions) -> Result<Report, CliErro
             "the engine produced no sound (peak {loudest})"
         )));
     }
-    let stats = BlockStats::of(&mut nanos, period);
+    let stats = BlockStats::of(&mut run.nanos, period);
     Ok(Report {
         sample_rate: rate,
         block,
@@ -758,7 +917,9 @@ fn measure(config: &VoiceConfig, options: &RunOptions) -> Result<Report, CliErro
         max_voices: None,
         pinned: pinned && (control_pinned || pinning.control.is_none()),
         pinning: pinning.describe(pinned, control_pinned),
-        wakeup,
+        wakeup: run.wakeup,
+        cpu_time: run.cpu,
+        speed: run.speed,
         trials_per_step: None,
         swaps: shared.swaps.load(Ordering::Relaxed),
         floods: 0,
@@ -820,13 +981,24 @@ fn find_max(
                 .iter()
                 .map(|r| format!("{:.0}", r.stats.p999_us))
                 .collect();
+            let speeds: Vec<String> = runs
+                .iter()
+                .map(|r| {
+                    format!(
+                        "{:.0}-{:.0}",
+                        r.speed.before_ns_per_voice_sample, r.speed.after_ns_per_voice_sample
+                    )
+                })
+                .collect();
             eprintln!(
-                "  {n:4} voices: p99.9 {} µs (median {p999:.1}; half the deadline {:.1}), p50 {:.1} µs, max {:.1} µs, wake-up p99.9 {:.1} µs -> {}",
+                "  {n:4} voices: p99.9 {} µs (median {p999:.1}; half the deadline {:.1}), p50 {:.1} µs, max {:.1} µs, CPU-time p99.9 {:.1} µs, wake-up p99.9 {:.1} µs, one voice {} ns -> {}",
                 each.join(" / "),
                 0.5 * deadline,
                 runs[0].stats.p50_us,
                 runs.iter().map(|r| r.stats.max_us).fold(0.0, f64::max),
+                runs.iter().map(|r| r.cpu_time.p999_us).fold(0.0, f64::max),
                 runs.iter().map(|r| r.wakeup.p999_us).fold(0.0, f64::max),
+                speeds.join(" / "),
                 if pass { "pass" } else { "fail" }
             );
         }

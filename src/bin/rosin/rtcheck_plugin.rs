@@ -42,8 +42,8 @@
 //! `pthread_mutex_lock`, ...) are exported, so the plugin's calls bind to them too.
 
 use crate::rtcheck::{
-    become_audio_thread, BlockClock, BlockStats, Meter, Pacer, Pinning, Report, RunOptions,
-    WakeStats,
+    become_audio_thread, AudioRun, BlockClock, BlockStats, CpuTimeStats, Meter, Pacer, Pinning,
+    Report, RunOptions, SpeedReference, SpeedStats,
 };
 use crate::CliError;
 use atomic_float::AtomicF64;
@@ -56,7 +56,7 @@ use clack_host::events::event_types::{
 };
 use clack_host::events::Match;
 use clack_host::prelude::*;
-use rosin::{expression, FrictionModel};
+use rosin::{expression, FrictionModel, VoiceConfig};
 use std::cell::Cell;
 use std::ffi::{CStr, CString};
 use std::path::Path;
@@ -282,14 +282,12 @@ struct Shared {
 
 /// What the audio thread hands back at the end.
 struct AudioResult {
-    /// Per-block processing times (ns).
-    nanos: Vec<u32>,
+    /// Block times, the speed reference and the wake-ups.
+    run: AudioRun,
     /// Whether SCHED_FIFO was granted.
     realtime: bool,
     /// Whether the thread was pinned.
     pinned: bool,
-    /// How late it woke for its blocks.
-    wakeup: WakeStats,
     /// Blocks that failed or produced a non-finite or subnormal sample.
     faults: u64,
     /// The stopped processor, to be deactivated on the main thread.
@@ -563,8 +561,17 @@ fn run_instance(
     let pinning = Pinning::plan();
     let audio_core = pinning.audio;
 
+    let reference = SpeedReference::new(
+        &VoiceConfig {
+            model,
+            ..VoiceConfig::default()
+        },
+        rate,
+        block,
+    )?;
     let audio_thread = AudioThread {
         stopped,
+        reference,
         params,
         shared: Arc::clone(&shared),
         commands: cmd_rx,
@@ -691,10 +698,9 @@ fn run_instance(
         .join()
         .map_err(|_| CliError::other("the audio thread panicked"))?;
     let AudioResult {
-        mut nanos,
+        mut run,
         realtime,
         pinned,
-        wakeup,
         faults,
         processor,
     } = match audio {
@@ -715,7 +721,7 @@ fn run_instance(
             path.display()
         )));
     }
-    let stats = BlockStats::of(&mut nanos, period);
+    let stats = BlockStats::of(&mut run.nanos, period);
     Ok(Report {
         sample_rate: rate,
         block,
@@ -726,7 +732,9 @@ fn run_instance(
         max_voices: None,
         pinned: pinned && (control_pinned || pinning.control.is_none()),
         pinning: pinning.describe(pinned, control_pinned),
-        wakeup,
+        wakeup: run.wakeup,
+        cpu_time: run.cpu,
+        speed: run.speed,
         trials_per_step: None,
         swaps: shared.swaps.load(Ordering::Relaxed),
         floods: shared.floods.load(Ordering::Relaxed),
@@ -799,6 +807,8 @@ struct AudioThread {
     spin: bool,
     /// Deliberately allocate in the real-time section (RTSan self-test).
     self_test: bool,
+    /// One engine voice timed alone before and after the run (the machine's speed).
+    reference: SpeedReference,
 }
 
 impl AudioThread {
@@ -818,6 +828,7 @@ impl AudioThread {
             flood_blocks,
             spin,
             self_test,
+            mut reference,
         } = self;
         ROLE.with(|r| r.set(Role::Audio));
         let (pinned, realtime) = become_audio_thread(core);
@@ -838,10 +849,12 @@ impl AudioThread {
         let mut out_events = EventBuffer::with_capacity(event_capacity + 256);
         // Non-zero fill: every page is written (mapped) now, not by a page fault mid-run.
         let mut nanos = vec![u32::MAX; blocks];
+        let mut cpu_nanos = vec![u32::MAX; blocks];
         let mut faults = 0u64;
         let mut steady_time = 0u64;
+        let speed_before = reference.measure();
         let mut pacer = Pacer::new(period, spin, blocks);
-        for (k, slot) in nanos.iter_mut().enumerate() {
+        for (k, (slot, cpu_slot)) in nanos.iter_mut().zip(cpu_nanos.iter_mut()).enumerate() {
             let clock = BlockClock::start();
             events.clear();
             out_events.clear();
@@ -914,16 +927,25 @@ impl AudioThread {
                 peak = peak.max(a);
             }
             faults += u64::from(bad);
-            *slot = clock.stop(self_test);
+            let time = clock.stop(self_test);
+            (*slot, *cpu_slot) = (time.wall, time.cpu);
             let _ = meter_tx.push(Meter { peak });
             pacer.wait();
         }
+        let speed = SpeedStats {
+            before_ns_per_voice_sample: speed_before,
+            after_ns_per_voice_sample: reference.measure(),
+        };
         s.stop.store(true, Ordering::Release);
         Ok(AudioResult {
-            nanos,
+            run: AudioRun {
+                nanos,
+                cpu: CpuTimeStats::of(&mut cpu_nanos),
+                speed,
+                wakeup: pacer.wakeups(),
+            },
             realtime,
             pinned,
-            wakeup: pacer.wakeups(),
             faults,
             processor: processor.stop_processing(),
         })
