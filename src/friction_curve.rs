@@ -23,6 +23,42 @@ pub const MAX_ITERATIONS: usize = 50;
 /// Convergence tolerance on the sliding speed (m/s).
 pub const TOLERANCE_M_PER_S: f64 = 1e-11;
 
+/// What the friction-curve solver carries from one sample to the next: the stick/slip memory,
+/// and where the slip branch ends for the load line and bow force it last met.
+///
+/// The end of the slip branch (the speed where `g` of [`FrictionCurve::solve`] peaks, a Newton
+/// solve of about nine steps with four exponentials each) depends on the load slope and the bow
+/// force only, not on the string's motion, so it is solved once while they hold still instead of
+/// on every slipping sample where sticking is possible: a quarter of the model's exponentials in
+/// a Schelleng run. The results are the same bits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CurveMemory {
+    /// Whether the string sticks to the bow (the hysteresis memory).
+    pub stuck: bool,
+    /// The (load slope, bow force) `branch_end` was solved for; NaN before the first solve.
+    branch_for: (f64, f64),
+    /// The speed where the slip branch ends and μ there; `None` when `g` only falls from 0.
+    branch_end: Option<(f64, f64)>,
+}
+
+impl CurveMemory {
+    /// A string stuck to the bow or not, nothing solved yet.
+    pub fn new(stuck: bool) -> Self {
+        Self {
+            stuck,
+            branch_for: (f64::NAN, f64::NAN),
+            branch_end: None,
+        }
+    }
+}
+
+impl Default for CurveMemory {
+    /// A string stuck to the bow, nothing solved yet.
+    fn default() -> Self {
+        Self::new(true)
+    }
+}
+
 /// Steady-sliding friction fit: two exponentials over a dynamic floor.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -97,7 +133,8 @@ impl FrictionCurve {
     /// Solves the bow–string junction for the friction force (N).
     ///
     /// Inputs: `d = v_bow − v_h` (m/s, signed), `load_slope = 2·Z_e` (kg/s), bow force (N, > 0),
-    /// and the hysteresis memory `stuck`, updated in place. The load line is
+    /// and the solver's `memory` (the hysteresis state and the slip branch's end), updated in
+    /// place. The load line is
     /// `f = load_slope·(d − u)` with `u = v_bow − v`; a slip solves
     /// `g(u) = load_slope·(|d| − |u|) − F·μ(|u|) = 0`. Because μ is convex, `g` is concave, so it
     /// has at most two roots; the stable slip root is always the largest one, found by Newton's
@@ -110,16 +147,18 @@ impl FrictionCurve {
         d: f64,
         load_slope: f64,
         force_n: f64,
-        stuck: &mut bool,
+        memory: &mut CurveMemory,
     ) -> (f64, ContactState) {
         let sign = if d < 0.0 { -1.0 } else { 1.0 };
         let dmag = d.abs();
         let stick_possible = load_slope * dmag <= self.static_mu() * force_n;
-        if stick_possible && (*stuck || !self.slip_root_exists(dmag, load_slope, force_n)) {
-            *stuck = true;
+        if stick_possible
+            && (memory.stuck || !self.slip_root_exists(dmag, load_slope, force_n, memory))
+        {
+            memory.stuck = true;
             return (load_slope * d, ContactState::Stick);
         }
-        *stuck = false;
+        memory.stuck = false;
         let g = |u: f64| {
             let (mu, slope) = self.mu_and_slope(u);
             (
@@ -144,7 +183,28 @@ impl FrictionCurve {
 
     /// Whether the slip branch still exists for a string that was slipping while the load line
     /// now also allows sticking: the maximum of the concave `g` on `(0, |d|]` is ≥ 0.
-    fn slip_root_exists(&self, dmag: f64, load_slope: f64, force_n: f64) -> bool {
+    fn slip_root_exists(
+        &self,
+        dmag: f64,
+        load_slope: f64,
+        force_n: f64,
+        memory: &mut CurveMemory,
+    ) -> bool {
+        if memory.branch_for != (load_slope, force_n) {
+            memory.branch_end = self.slip_branch_end(load_slope, force_n);
+            memory.branch_for = (load_slope, force_n);
+        }
+        let Some((u, mu)) = memory.branch_end else {
+            return false;
+        };
+        if u >= dmag {
+            return false;
+        }
+        load_slope * (dmag - u) - force_n * mu >= 0.0
+    }
+
+    /// Where `g` peaks, `(u, μ(u))`, for this load slope and force (`None` if `g` falls from 0).
+    fn slip_branch_end(&self, load_slope: f64, force_n: f64) -> Option<(f64, f64)> {
         // g'(u) = −load_slope − F·μ'(u) = 0  ⇔  −μ'(u) = load_slope/F; −μ' is convex, decreasing.
         let target = load_slope / force_n;
         let h = |u: f64| {
@@ -156,7 +216,7 @@ impl FrictionCurve {
             (-slope - target, -curvature)
         };
         if h(0.0).0 <= 0.0 {
-            return false; // g decreasing on (0, |d|] and g(0) ≤ 0: no slip root.
+            return None; // g decreasing on (0, |d|] and g(0) ≤ 0: no slip root.
         }
         let mut u = 0.0;
         for _ in 0..MAX_ITERATIONS {
@@ -167,9 +227,6 @@ impl FrictionCurve {
                 break;
             }
         }
-        if u >= dmag {
-            return false;
-        }
-        load_slope * (dmag - u) - force_n * self.mu(u) >= 0.0
+        Some((u, self.mu(u)))
     }
 }

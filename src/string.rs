@@ -20,7 +20,7 @@ use crate::bow::{coulomb, ContactState, Frame};
 use crate::config::{FrictionModel, StringConfig, VoiceConfig};
 use crate::controls::{Controls, Ramp, DEFAULT_RAMP_S};
 use crate::error::ConfigError;
-use crate::friction_curve::FrictionCurve;
+use crate::friction_curve::{CurveMemory, FrictionCurve};
 use crate::pluck::{Pluck, PluckWaves};
 use crate::thermal::{ThermalCoefficients, ThermalContact};
 use crate::touch::{damping_coefficient, Touch};
@@ -63,7 +63,7 @@ pub struct BowedString {
     model: FrictionModel,
     thermal_coeffs: ThermalCoefficients,
     thermal: ThermalContact,
-    stuck: bool,
+    curve_memory: CurveMemory,
     waveguide: Waveguide,
     controls: Controls,
     snap_next: bool,
@@ -118,7 +118,7 @@ impl BowedString {
             model: config.model,
             thermal_coeffs,
             thermal,
-            stuck: true,
+            curve_memory: CurveMemory::default(),
             waveguide: Waveguide::new(s, internal_rate_hz),
             controls,
             snap_next: true,
@@ -196,7 +196,7 @@ impl BowedString {
     pub fn reset(&mut self) {
         self.waveguide.clear();
         self.thermal.reset(&self.thermal_coeffs);
-        self.stuck = true;
+        self.curve_memory = CurveMemory::default();
         self.excitation = 0.0;
         self.touch = None;
         self.touch_resistance.jump(0.0);
@@ -351,12 +351,14 @@ impl BowedString {
                     (f, s, mu)
                 }
                 FrictionModel::Curve => {
-                    let (f, s) = self.curve.solve(d, self.load_slope, force, &mut self.stuck);
+                    let (f, s) =
+                        self.curve
+                            .solve(d, self.load_slope, force, &mut self.curve_memory);
                     (f, s, f.abs() / force)
                 }
             }
         } else {
-            self.stuck = true;
+            self.curve_memory.stuck = true;
             (0.0, ContactState::Lifted, 0.0)
         };
         let v_string = if contact == ContactState::Stick {

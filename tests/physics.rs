@@ -7,10 +7,11 @@ use common::{bowed, run};
 use rosin::bow::coulomb;
 use rosin::calibration::{steady_temperature_rise_k, ThermalCalibration};
 use rosin::classify::{classify, episodes, Regime};
+use rosin::friction_curve::CurveMemory;
 use rosin::kernel::{ConductionKernel, ModeBank, MODES};
 use rosin::{
     CalibrationContact, ContactConfig, ContactState, Controls, Frame, FrictionCurve, FrictionModel,
-    Quality,
+    Quality, StringConfig,
 };
 use std::f64::consts::PI;
 
@@ -236,8 +237,8 @@ fn stick_slip_law_holds_for_both_solvers() {
         }
         // Friction curve, from both hysteresis states.
         for start_stuck in [true, false] {
-            let mut stuck = start_stuck;
-            let (f, s) = curve.solve(d, z, force, &mut stuck);
+            let mut memory = CurveMemory::new(start_stuck);
+            let (f, s) = curve.solve(d, z, force, &mut memory);
             let stick_possible = (z * d).abs() <= curve.static_mu() * force;
             if start_stuck && stick_possible {
                 assert_eq!(s, ContactState::Stick);
@@ -263,6 +264,40 @@ fn stick_slip_law_holds_for_both_solvers() {
             }
         }
     }
+}
+
+/// The solver's memory keeps where the slip branch ends for the load line and force it last
+/// met; a memory carried along a stick-slip cycle, through force changes, gives the same bits as
+/// one that solves the branch afresh at every sample.
+#[test]
+fn the_curve_solver_memory_changes_no_result() {
+    let curve = FrictionCurve::default();
+    let z = 2.0 * StringConfig::default().bow_point_impedance_kg_per_s();
+    let mut kept = CurveMemory::default();
+    let mut fresh_stuck = true;
+    let mut slips_where_stick_possible = 0;
+    for i in 0..20_000 {
+        let t = i as f64 / 20_000.0;
+        // A relative velocity swinging through sticking and slipping, and the force stepping
+        // every 5000 samples (the memory solves the branch again after each step).
+        let d = 0.4 * (2.0 * PI * 7.0 * t).sin() + 0.05;
+        let force = [0.3, 0.8, 0.1, 2.0][i / 5000];
+        let mut fresh = CurveMemory::new(fresh_stuck);
+        let was_slipping = !kept.stuck;
+        let a = curve.solve(d, z, force, &mut kept);
+        let b = curve.solve(d, z, force, &mut fresh);
+        assert_eq!(a.0.to_bits(), b.0.to_bits(), "sample {i}");
+        assert_eq!((a.1, kept.stuck), (b.1, fresh.stuck), "sample {i}");
+        fresh_stuck = fresh.stuck;
+        if was_slipping && (z * d).abs() <= curve.static_mu() * force {
+            slips_where_stick_possible += 1;
+        }
+    }
+    // The branch test (what the memory serves) was reached often.
+    assert!(
+        slips_where_stick_possible > 100,
+        "{slips_where_stick_possible}"
+    );
 }
 
 fn slip_flags(frames: &[Frame]) -> Vec<bool> {
