@@ -818,16 +818,27 @@ impl<const L: usize> AllpassCascade<L> {
     /// Filters one sample in every lane, lane `l` with coefficient `a[l]`.
     #[inline(always)]
     pub fn tick_lanes(&mut self, a: [f64; L], x: [f64; L]) -> [f64; L] {
+        // Every lane runs the stages (vector arithmetic: no choice per stage and lane); a lane
+        // whose coefficient is 0 then takes its input back and its state back to rest, which
+        // is what it would hold had it been skipped (the stages of a rested lane give 0).
         let mut y = x;
         let st = &mut self.s;
         for s in 0..DISPERSION_STAGES {
             for l in 0..L {
                 // a·(x − y1) + x1, the new input last (see `BandLimitState::tick_lanes`).
                 let out = a[l] * y[l] + (st.x1[s][l] - a[l] * st.y1[s][l]);
-                let on = a[l] != 0.0;
-                st.x1[s][l] = if on { y[l] } else { 0.0 };
-                st.y1[s][l] = if on { out } else { 0.0 };
-                y[l] = if on { out } else { y[l] };
+                st.x1[s][l] = y[l];
+                st.y1[s][l] = out;
+                y[l] = out;
+            }
+        }
+        for l in 0..L {
+            if a[l] == 0.0 {
+                y[l] = x[l];
+                for s in 0..DISPERSION_STAGES {
+                    st.x1[s][l] = 0.0;
+                    st.y1[s][l] = 0.0;
+                }
             }
         }
         y
