@@ -191,19 +191,17 @@ impl Segment {
     /// Sets the filters' delay at the loop fundamental `w0` (rad/sample) for a round trip of
     /// `total` samples with dispersion coefficient `a` (dropped if the segment is too short to
     /// hold it), and the read position that goes with it.
-    fn place_filters(&mut self, band: BandLimit, total: f64, mut a: f64, w0: f64) {
+    /// `band_delay` is the band limit's phase delay at `w0` (the same for every segment, so
+    /// computed once per design: its sections' phases are arctangents, most of a retune's cost).
+    fn place_filters(&mut self, band_delay: f64, total: f64, mut a: f64, w0: f64) {
         let stages = DISPERSION_STAGES as f64;
-        let fixed_delay = self.loss.phase_delay(w0) + band.phase_delay(w0);
-        if total - fixed_delay - stages * allpass_phase_delay(a, w0) < MIN_DELAY_SAMPLES {
+        let fixed_delay = self.loss.phase_delay(w0) + band_delay;
+        let dispersion_delay = stages * allpass_phase_delay(a, w0);
+        if total - fixed_delay - dispersion_delay < MIN_DELAY_SAMPLES {
             a = 0.0; // too short for its dispersion: degrade to a dispersionless segment
         }
         self.dispersion_coeff = a;
-        self.filter_delay_samples = fixed_delay
-            + if a != 0.0 {
-                stages * allpass_phase_delay(a, w0)
-            } else {
-                0.0
-            };
+        self.filter_delay_samples = fixed_delay + if a != 0.0 { dispersion_delay } else { 0.0 };
         self.tap = self.line.tap(
             (total - self.filter_delay_samples).clamp(MIN_DELAY_SAMPLES, self.line.max_delay()),
         );
@@ -452,8 +450,8 @@ impl Waveguide {
         let stopped_length = self.wave_speed / (2.0 * f0_hz);
         let fit_hz = DISPERSION_FIT_HZ.min(fs / 8.0);
         let wd = 2.0 * PI * fit_hz / fs;
-        self.min_bridge_samples =
-            MIN_DELAY_SAMPLES + BRIDGE_FILTER_ALLOWANCE_SAMPLES + self.band.phase_delay(w0);
+        let band_delay = self.band.phase_delay(w0);
+        self.min_bridge_samples = MIN_DELAY_SAMPLES + BRIDGE_FILTER_ALLOWANCE_SAMPLES + band_delay;
         let beta = self.feasible_beta(beta, loop_samples);
         let band = self.band;
         let mut coeffs = [0.0; 2];
@@ -490,15 +488,16 @@ impl Waveguide {
             self.fit_losses(f0_hz, beta, (ab, af));
         }
         for (seg, total, a) in [(&mut self.bridge, tb, ab), (&mut self.finger, tf, af)] {
-            seg.place_filters(band, total, a, w0);
+            seg.place_filters(band_delay, total, a, w0);
         }
         if self.torsion && refit {
             self.fit_torsional_losses(f0_hz, beta);
         }
         if self.torsion {
             let wt = 2.0 * PI * (f0_hz / self.torsion_ratio) / fs;
+            let band_delay = band.phase_delay(wt);
             for seg in [&mut self.tors_bridge, &mut self.tors_finger] {
-                seg.filter_delay_samples = seg.loss.phase_delay(wt) + band.phase_delay(wt);
+                seg.filter_delay_samples = seg.loss.phase_delay(wt) + band_delay;
             }
         }
         self.filters.set_coefficients([
@@ -542,6 +541,7 @@ impl Waveguide {
         // them; later fits follow small steps of f0 or β, which move them little).
         let passes = if self.designed_once { 1 } else { 2 };
         self.designed_once = true;
+        let band_delay = band.phase_delay(w0);
         for _ in 0..passes {
             let end = |tap: &Tap| -> [f64; LOSS_FIT_POINTS] {
                 core::array::from_fn(|m| band_nepers[m] - tap.magnitude_at(&grid.points[m]).ln())
@@ -557,7 +557,7 @@ impl Waveguide {
             self.bridge.loss = bridge_loss;
             self.finger.loss = finger_loss;
             for (seg, total, a) in [(&mut self.bridge, tb, ab), (&mut self.finger, tf, af)] {
-                seg.place_filters(band, total, a, w0);
+                seg.place_filters(band_delay, total, a, w0);
             }
         }
     }
