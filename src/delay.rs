@@ -53,8 +53,8 @@ impl Tap {
 /// taps are always four neighbours in memory, one slice, even where they wrap.
 const MIRROR: usize = 3;
 
-/// A ring buffer of past samples: a power-of-two ring, followed by a copy of its first
-/// [`MIRROR`] samples.
+/// A ring buffer of past samples: a power-of-two ring, followed by a copy of its first three
+/// samples (`MIRROR`).
 #[derive(Debug, Clone, PartialEq)]
 pub struct DelayLine {
     buf: Vec<f32>,

@@ -548,7 +548,7 @@ impl CpuTimeStats {
 
 /// The machine's speed at the time of a run: one engine voice, bowed alone at the paper's
 /// operating point from silence, rendered on the audio thread just before the run and just
-/// after it ([`SpeedReference`]). The work is the same every time, so a change between runs
+/// after it (`SpeedReference`). The work is the same every time, so a change between runs
 /// is the machine's, not the engine's; on a quiet machine it is about the cost that
 /// `cargo bench --bench voice` reports for `steady/<model>`.
 #[derive(Debug, Clone, Copy, Default, Serialize)]
