@@ -220,9 +220,9 @@ impl BlockClock {
     }
 }
 
-/// Host-rate audio the speed reference renders untimed first (s), to bring the voice into the
-/// caches, and then timed (s).
+/// Audio the speed reference renders untimed first (s), to bring its voice into the caches.
 const REFERENCE_WARM_S: f64 = 0.05;
+/// Audio the speed reference then renders timed (s): about 3–6 ms of work.
 const REFERENCE_TIMED_S: f64 = 0.25;
 
 /// The machine's speed at the time of a run: the same work before and after it.
