@@ -485,17 +485,17 @@ impl Waveguide {
         };
         if refit {
             self.loss_fitted_for = Some((f0_hz, beta));
-            self.fit_losses(f0_hz, beta, (ab, af));
+            self.fit_losses(f0_hz, beta, (ab, af), band_delay);
         }
         for (seg, total, a) in [(&mut self.bridge, tb, ab), (&mut self.finger, tf, af)] {
             seg.place_filters(band_delay, total, a, w0);
         }
-        if self.torsion && refit {
-            self.fit_torsional_losses(f0_hz, beta);
-        }
         if self.torsion {
             let wt = 2.0 * PI * (f0_hz / self.torsion_ratio) / fs;
             let band_delay = band.phase_delay(wt);
+            if refit {
+                self.fit_torsional_losses(f0_hz, beta, band_delay);
+            }
             for seg in [&mut self.tors_bridge, &mut self.tors_finger] {
                 seg.filter_delay_samples = seg.loss.phase_delay(wt) + band_delay;
             }
@@ -510,8 +510,9 @@ impl Waveguide {
     }
 
     /// Fits the transverse segments' constant-Q losses for `f0_hz` and `beta` (the segments'
-    /// dispersion coefficients `(ab, af)`); see [`design_pair`].
-    fn fit_losses(&mut self, f0_hz: f64, beta: f64, (ab, af): (f64, f64)) {
+    /// dispersion coefficients `(ab, af)`, the band limit's phase delay `band_delay` at f0); see
+    /// [`design_pair`].
+    fn fit_losses(&mut self, f0_hz: f64, beta: f64, (ab, af): (f64, f64), band_delay: f64) {
         let fs = self.fs;
         let band = self.band;
         let stages = DISPERSION_STAGES as f64;
@@ -525,7 +526,7 @@ impl Waveguide {
             nepers: band_nepers,
             ..
         } = BandAtGrid::cached(&mut self.band_at_fit, f0_hz, fs, &band);
-        let fixed_w0 = |a: f64| band.phase_delay(w0) + stages * allpass_phase_delay(a, w0);
+        let fixed_w0 = |a: f64| band_delay + stages * allpass_phase_delay(a, w0);
         let (tb, tf) = (beta * loop_samples, (1.0 - beta) * loop_samples);
         let group = |total: f64, a: f64| -> [f64; LOSS_FIT_POINTS] {
             let line = total - fixed_w0(a);
@@ -541,7 +542,6 @@ impl Waveguide {
         // them; later fits follow small steps of f0 or β, which move them little).
         let passes = if self.designed_once { 1 } else { 2 };
         self.designed_once = true;
-        let band_delay = band.phase_delay(w0);
         for _ in 0..passes {
             let end = |tap: &Tap| -> [f64; LOSS_FIT_POINTS] {
                 core::array::from_fn(|m| band_nepers[m] - tap.magnitude_at(&grid.points[m]).ln())
@@ -562,14 +562,14 @@ impl Waveguide {
         }
     }
 
-    /// Fits the torsional segments' constant-Q losses for `f0_hz` and `beta`.
-    fn fit_torsional_losses(&mut self, f0_hz: f64, beta: f64) {
+    /// Fits the torsional segments' constant-Q losses for `f0_hz` and `beta` (the band limit's
+    /// phase delay `band_delay` at the torsional f0).
+    fn fit_torsional_losses(&mut self, f0_hz: f64, beta: f64, band_delay: f64) {
         let fs = self.fs;
         let band = self.band;
         let ft = f0_hz / self.torsion_ratio;
         let torsional_loop = fs / f0_hz * self.torsion_ratio;
         let (tb, tf) = (beta * torsional_loop, (1.0 - beta) * torsional_loop);
-        let wt = 2.0 * PI * ft / fs;
         let BandAtGrid {
             grid,
             group: band_group,
@@ -577,7 +577,7 @@ impl Waveguide {
             ..
         } = BandAtGrid::cached(&mut self.band_at_torsional_fit, ft, fs, &band);
         let group = |total: f64| -> [f64; LOSS_FIT_POINTS] {
-            let line = total - band.phase_delay(wt);
+            let line = total - band_delay;
             core::array::from_fn(|m| line + band_group[m])
         };
         let (bridge_loss, finger_loss) = design_pair(
