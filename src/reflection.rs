@@ -156,8 +156,39 @@ pub fn allpass_phase_delay(a: f64, w: f64) -> f64 {
     1.0 - 2.0 * (a * w.sin()).atan2(1.0 + a * w.cos()) / w
 }
 
+/// The sum of the arguments of `factors` (complex numbers as (re, im), each argument taken in
+/// (−π, π] as `atan2` gives it), by one arctangent of their product instead of one per factor: a
+/// retune of the string takes the phase delays of every segment's filter sections at f0, and
+/// their arctangents were most of its cost. The product's argument is the sum while each partial
+/// product stays in the right half-plane: one there, times a factor whose argument is below π
+/// in size, lands there again only if the summed argument is within ±π/2. Where one does not
+/// (which a filter section's small phase at the fundamental never does), the arctangents are
+/// summed one by one. For factors of moderate size, as filter sections' responses are.
+pub fn summed_args<const N: usize>(factors: [(f64, f64); N]) -> f64 {
+    let (mut re, mut im) = (1.0, 0.0);
+    for (fr, fi) in factors {
+        (re, im) = (re * fr - im * fi, re * fi + im * fr);
+        if !(re > 0.0) {
+            return factors.iter().map(|&(fr, fi)| fi.atan2(fr)).sum();
+        }
+    }
+    im.atan2(re)
+}
+
 /// Allpass coefficient whose [`DISPERSION_STAGES`]-stage cascade drops in phase delay from `w0`
-/// to `wd` (rad/sample) by `drop_samples` (≥ 0). Returns 0 for no dispersion.
+/// to `wd` (rad/sample) by `drop_samples` (≥ 0): the midpoint of the cell of
+/// [`DISPERSION_BISECTIONS`] halvings of [[`DISPERSION_MIN_COEFF`], 0] that holds the exact
+/// coefficient, or the least coefficient when even that drops less. Returns 0 for no
+/// dispersion. No allocation.
+///
+/// The halvings need not each take the drop (two arctangents): the exact coefficient is found
+/// first by Newton's method (`dispersion_root`), and each halving compares its midpoint with
+/// that, taking the drop only at a midpoint within [`DISPERSION_ROOT_MARGIN`] of it. The drop
+/// falls monotonically with the coefficient, so every comparison comes out as the drop's would,
+/// and the coefficient is the one that halving on the drop alone gives, bit for bit, from 5 to
+/// 11 drops instead of 15 (one of them at a = 0, whose arctangents are of 0). A retune of the string runs this for both transverse segments
+/// whenever f0 or β has moved (see `crate::waveguide`), many times a second under vibrato or a
+/// glide.
 pub fn design_dispersion(drop_samples: f64, w0: f64, wd: f64) -> f64 {
     if !(drop_samples > 1e-6) || wd <= w0 {
         return 0.0;
@@ -167,18 +198,88 @@ pub fn design_dispersion(drop_samples: f64, w0: f64, wd: f64) -> f64 {
     if drop(DISPERSION_MIN_COEFF) <= drop_samples {
         return DISPERSION_MIN_COEFF;
     }
+    let root = dispersion_root(drop_samples, w0, wd);
     let (mut lo, mut hi) = (DISPERSION_MIN_COEFF, 0.0);
-    // 14 halvings of [−0.9, 0]: |Δa| < 6e-5, which moves the matched drop by about 0.1 %; the
-    // tuning is unaffected (it uses the phase delay of the coefficient actually chosen).
-    for _ in 0..14 {
+    for _ in 0..DISPERSION_BISECTIONS {
         let mid = 0.5 * (lo + hi);
-        if drop(mid) > drop_samples {
+        let beyond = if (mid - root).abs() > DISPERSION_ROOT_MARGIN {
+            mid < root
+        } else {
+            drop(mid) > drop_samples
+        };
+        if beyond {
             lo = mid;
         } else {
             hi = mid;
         }
     }
     0.5 * (lo + hi)
+}
+
+/// Halvings of [`design_dispersion`]'s coefficient range: |Δa| < 6e-5 from the exact
+/// coefficient, which moves the matched drop by about 0.1 %; the tuning is unaffected (it uses
+/// the phase delay of the coefficient actually chosen).
+pub const DISPERSION_BISECTIONS: usize = 14;
+/// How near `dispersion_root`'s coefficient a midpoint of [`design_dispersion`] is compared by
+/// its drop instead: ten times the root's tolerance, [`DISPERSION_ROOT_TOLERANCE`] (its last
+/// Newton step; the test samples come within 1e-13 of a 60-step bisection).
+pub const DISPERSION_ROOT_MARGIN: f64 = 10.0 * DISPERSION_ROOT_TOLERANCE;
+/// The last Newton step of `dispersion_root`.
+pub const DISPERSION_ROOT_TOLERANCE: f64 = 1e-10;
+/// Most steps `dispersion_root` takes; the Newton steps converge long before (at most nine
+/// in its test's sampling), and 60 bisections alone would narrow the bracket below 1e-16.
+const DISPERSION_MAX_STEPS: usize = 60;
+
+/// The exact coefficient of [`design_dispersion`] (to [`DISPERSION_ROOT_TOLERANCE`]), for a drop
+/// that the least coefficient exceeds. It is sought through u = (1 − a)/(1 + a), a stage's delay
+/// at DC (from 1 at a = 0 to 19 at −0.9), in which the drop grows smoothly and nearly in
+/// proportion, by Newton's method (the derivative has a closed form) kept inside a bracket: a
+/// step that would leave it bisects instead. Three to nine steps (sampled over 30 Hz–2 kHz,
+/// 44.1–192 kHz and drops from 1e-4 to 0.999 of the largest).
+fn dispersion_root(drop_samples: f64, w0: f64, wd: f64) -> f64 {
+    let stages = DISPERSION_STAGES as f64;
+    let ((s0, c0), (sd, cd)) = (w0.sin_cos(), wd.sin_cos());
+    let coeff = |u: f64| (1.0 - u) / (1.0 + u);
+    // The drop at u minus the target, and its derivative in u. One stage's phase delay is
+    // 1 − 2·atan2(a·sin w, 1 + a·cos w)/w; d/da atan2(a·s, 1 + a·c) = s/(1 + 2ac + a²), and
+    // da/du = −2/(1 + u)².
+    let excess = |u: f64| -> (f64, f64) {
+        let a = coeff(u);
+        let delay = |s: f64, c: f64, w: f64| 1.0 - 2.0 * (a * s).atan2(1.0 + a * c) / w;
+        let slope = |s: f64, c: f64, w: f64| -2.0 * s / ((1.0 + a * (2.0 * c + a)) * w);
+        (
+            stages * (delay(s0, c0, w0) - delay(sd, cd, wd)) - drop_samples,
+            stages * (slope(s0, c0, w0) - slope(sd, cd, wd)) * -2.0 / ((1.0 + u) * (1.0 + u)),
+        )
+    };
+    // The excess is −drop_samples at u = 1 (a = 0), grows with u, and is positive at the last u.
+    let (mut lo, mut hi) = (
+        1.0,
+        (1.0 - DISPERSION_MIN_COEFF) / (1.0 + DISPERSION_MIN_COEFF),
+    );
+    let (mut u, mut a) = (1.0, 0.0);
+    let (mut f, mut df) = excess(u);
+    for _ in 0..DISPERSION_MAX_STEPS {
+        if f > 0.0 {
+            hi = u;
+        } else {
+            lo = u;
+        }
+        let newton = u - f / df;
+        u = if (lo..=hi).contains(&newton) {
+            newton
+        } else {
+            0.5 * (lo + hi)
+        };
+        let next = coeff(u);
+        let step = next - a;
+        a = next;
+        if step.abs() <= DISPERSION_ROOT_TOLERANCE {
+            break;
+        }
+        (f, df) = excess(u);
+    }
+    a
 }
 
 /// Default cutoff (Hz) of the high-frequency loss at each end of the string
@@ -315,15 +416,11 @@ impl BandLimit {
             })
             .product()
     }
-    /// Phase delay (samples) at `w` rad/sample (w > 0).
+    /// Phase delay (samples) at `w` rad/sample (w > 0): minus the sections' summed phases
+    /// ([`summed_args`]) over `w`.
     pub fn phase_delay(&self, w: f64) -> f64 {
-        self.sections
-            .iter()
-            .map(|s| {
-                let (re, im) = s.response(w);
-                -im.atan2(re) / w
-            })
-            .sum()
+        let h = Harmonics::of(w);
+        -summed_args(self.sections.map(|s| s.response_at(&h))) / w
     }
     /// Loss (nepers, −ln|H|) at the frequency of `h`.
     pub fn nepers_at(&self, h: &Harmonics) -> f64 {
@@ -520,13 +617,18 @@ impl ConstantQLoss {
     pub fn magnitude(&self, w: f64) -> f64 {
         (-self.nepers_at(w.cos())).exp()
     }
-    /// Phase delay (samples) at `w` rad/sample (w > 0).
+    /// Phase delay (samples) at `w` rad/sample (w > 0). A section's phase delay is
+    /// (arg(1 − p·e^{−iω}) − arg(1 − z·e^{−iω}))/ω, −arg of its response over ω; the sections'
+    /// arguments are summed by [`summed_args`], each section as the one factor
+    /// (1 − p·e^{−iω})·conj(1 − z·e^{−iω}) with p·sin ω and z·sin ω in place of their negatives.
     pub fn phase_delay(&self, w: f64) -> f64 {
         let (c, s) = (w.cos(), w.sin());
-        self.sections
-            .iter()
-            .map(|q| ((q.p * s).atan2(1.0 - q.p * c) - (q.z * s).atan2(1.0 - q.z * c)) / w)
-            .sum()
+        let factors = self.sections.map(|q| {
+            let (pr, pi) = (1.0 - q.p * c, q.p * s);
+            let (zr, zi) = (1.0 - q.z * c, q.z * s);
+            (pr * zr + pi * zi, pi * zr - pr * zi)
+        });
+        summed_args(factors) / w
     }
 }
 
@@ -852,5 +954,143 @@ impl<const L: usize> AllpassCascade<L> {
     /// Adds the state of a single cascade to lane `lane` (see [`BandLimitState::add_to_lane`]).
     pub fn add_to_lane(&mut self, lane: usize, other: &AllpassCascade) {
         self.s.add_to_lane(lane, &other.s);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The cascade's drop in phase delay from `w0` to `wd` at coefficient `a`.
+    fn drop_at(a: f64, w0: f64, wd: f64) -> f64 {
+        DISPERSION_STAGES as f64 * (allpass_phase_delay(a, w0) - allpass_phase_delay(a, wd))
+    }
+
+    /// The coefficient by `n` halvings of the bracket on the drop alone.
+    fn bisected(drop: f64, w0: f64, wd: f64, n: usize) -> f64 {
+        let (mut lo, mut hi) = (DISPERSION_MIN_COEFF, 0.0);
+        for _ in 0..n {
+            let mid = 0.5 * (lo + hi);
+            if drop_at(mid, w0, wd) > drop {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        0.5 * (lo + hi)
+    }
+
+    #[test]
+    fn the_dispersion_coefficient_is_the_bisections_and_its_root_exact() {
+        let mut matched = 0;
+        for fs in [44_100.0, 48_000.0, 96_000.0, 192_000.0] {
+            let wd = 2.0 * PI * DISPERSION_FIT_HZ.min(fs / 8.0) / fs;
+            for f0 in [30.0, 55.0, 146.8, 440.0, 1_000.0, 2_000.0] {
+                let w0 = 2.0 * PI * f0 / fs;
+                let most = drop_at(DISPERSION_MIN_COEFF, w0, wd);
+                for fraction in [1e-5, 1e-3, 0.01, 0.1, 0.5, 0.9, 0.999, 1.5] {
+                    let drop = fraction * most;
+                    let a = design_dispersion(drop, w0, wd);
+                    if drop <= 1e-6 {
+                        assert_eq!(a, 0.0);
+                    } else if fraction >= 1.0 {
+                        assert_eq!(a, DISPERSION_MIN_COEFF);
+                    } else {
+                        let label = format!("fs {fs} f0 {f0} drop {drop}");
+                        // Bit for bit the coefficient of halving on the drop alone.
+                        let halved = bisected(drop, w0, wd, DISPERSION_BISECTIONS);
+                        assert_eq!(a.to_bits(), halved.to_bits(), "{label}: {a} {halved}");
+                        // The root is the exact coefficient.
+                        let root = dispersion_root(drop, w0, wd);
+                        let sure = bisected(drop, w0, wd, 60);
+                        assert!((root - sure).abs() < DISPERSION_ROOT_TOLERANCE, "{label}");
+                        let got = drop_at(root, w0, wd);
+                        assert!((got / drop - 1.0).abs() < 1e-9, "{got} against {drop}");
+                        matched += 1;
+                    }
+                }
+            }
+        }
+        assert!(matched > 100, "{matched}");
+        // A drop whose root lies on a midpoint of the halvings: compared by the drop there.
+        let (w0, wd) = (0.02, 0.4);
+        let mid = 0.5 * DISPERSION_MIN_COEFF;
+        let on_midpoint = drop_at(mid, w0, wd);
+        assert_eq!(
+            design_dispersion(on_midpoint, w0, wd).to_bits(),
+            bisected(on_midpoint, w0, wd, DISPERSION_BISECTIONS).to_bits()
+        );
+        // No dispersion asked for, or a fit frequency below f0: none given.
+        assert_eq!(design_dispersion(0.0, 0.01, 0.4), 0.0);
+        assert_eq!(design_dispersion(f64::NAN, 0.01, 0.4), 0.0);
+        assert_eq!(design_dispersion(1.0, 0.4, 0.01), 0.0);
+    }
+
+    #[test]
+    fn summed_arguments_are_the_sum_of_the_arctangents() {
+        let one_by_one = |f: &[(f64, f64)]| f.iter().map(|&(re, im)| im.atan2(re)).sum::<f64>();
+        // Small arguments, as filter sections have at f0: one arctangent of the product.
+        let small = [
+            (1.0, 0.01),
+            (0.9, -0.02),
+            (1.2, 0.3),
+            (0.5, -0.1),
+            (2.0, 0.05),
+        ];
+        assert!((summed_args(small) - one_by_one(&small)).abs() < 1e-15);
+        // Arguments that sum past ±π/2 and past π (where a product's argument would wrap):
+        // summed one by one.
+        let large = [(0.1, 1.0), (0.2, 1.0), (-0.5, 0.3), (-1.0, 0.001)];
+        assert_eq!(summed_args(large), one_by_one(&large));
+        assert!(one_by_one(&large) > PI);
+        let half = [(0.0, 1.0), (1.0, 1e-9)];
+        assert_eq!(summed_args(half), one_by_one(&half));
+        assert_eq!(summed_args([(-1.0, 0.0)]), PI);
+        assert_eq!(summed_args::<0>([]), 0.0);
+        assert!(summed_args([(f64::NAN, 0.0), (1.0, 0.0)]).is_nan());
+    }
+
+    #[test]
+    fn filter_phase_delays_are_their_sections_summed() {
+        // Shelves like the fitted losses (corners from near DC to near Nyquist, zeros just below
+        // their poles), and one of each extreme.
+        let shelf = |k: usize| {
+            let p = (-0.002 * 700f64.powf(k as f64 / 5.0)).exp();
+            Shelf::new(p, p - 0.02 * (1.0 - p))
+        };
+        let fitted = ConstantQLoss {
+            sections: core::array::from_fn(shelf),
+        };
+        let mut extreme = fitted;
+        extreme.sections[0] = Shelf::new(0.999, -0.9);
+        extreme.sections[1] = Shelf::new(0.99, 0.5);
+        for (loss, band) in [(fitted, 12_000.0), (extreme, 20_000.0)] {
+            let band = BandLimit::new(band, 48_000.0);
+            for w in [1e-3f64, 0.01, 0.05, 0.2, 0.5, 1.0, 2.0, 3.0, 3.1] {
+                let (c, s) = (w.cos(), w.sin());
+                let loss_sum: f64 = loss
+                    .sections
+                    .iter()
+                    .map(|q| ((q.p * s).atan2(1.0 - q.p * c) - (q.z * s).atan2(1.0 - q.z * c)) / w)
+                    .sum();
+                let band_sum: f64 = band
+                    .sections
+                    .iter()
+                    .map(|q| {
+                        let (re, im) = q.response(w);
+                        -im.atan2(re) / w
+                    })
+                    .sum();
+                for (got, want) in [
+                    (loss.phase_delay(w), loss_sum),
+                    (band.phase_delay(w), band_sum),
+                ] {
+                    assert!(
+                        (got - want).abs() <= 1e-12 * want.abs().max(1.0),
+                        "w {w}: {got} against {want}"
+                    );
+                }
+            }
+        }
     }
 }

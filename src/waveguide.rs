@@ -192,7 +192,7 @@ impl Segment {
     /// `total` samples with dispersion coefficient `a` (dropped if the segment is too short to
     /// hold it), and the read position that goes with it.
     /// `band_delay` is the band limit's phase delay at `w0` (the same for every segment, so
-    /// computed once per design: its sections' phases are arctangents, most of a retune's cost).
+    /// computed once per design: arctangents are most of a retune's cost).
     fn place_filters(&mut self, band_delay: f64, total: f64, mut a: f64, w0: f64) {
         let stages = DISPERSION_STAGES as f64;
         let fixed_delay = self.loss.phase_delay(w0) + band_delay;
@@ -441,8 +441,9 @@ impl Waveguide {
     }
 
     /// Recomputes the filters for fundamental `f0_hz` and bow position `beta`, and sets the delays.
-    /// No allocation. Costs a few µs (bisection for the dispersion allpass), and some tens of µs
-    /// when the loss filters are fitted again ([`LOSS_REFIT_RELATIVE`]).
+    /// No allocation. Costs one to two µs (the arctangents of the filters' phase delays at f0 and
+    /// of the dispersion allpass's design), and some tens of µs when the loss filters are fitted
+    /// again ([`LOSS_REFIT_RELATIVE`]).
     pub fn design(&mut self, f0_hz: f64, beta: f64) {
         let fs = self.fs;
         let loop_samples = fs / f0_hz;
