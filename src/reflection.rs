@@ -594,12 +594,6 @@ fn shelf_nepers(p: f64, z: f64, c: f64) -> f64 {
         + ((1.0 - z) / (1.0 - p)).ln()
 }
 
-/// d(shelf_nepers)/dz.
-#[inline]
-fn shelf_nepers_dz(z: f64, c: f64) -> f64 {
-    -(z - c) / (1.0 - 2.0 * z * c + z * z) - 1.0 / (1.0 - z)
-}
-
 impl ConstantQLoss {
     /// Loss (nepers, −ln|H|) at cos ω = `c`.
     pub fn nepers_at(&self, c: f64) -> f64 {
@@ -672,7 +666,10 @@ impl FitGrid {
 /// zeros), then [`LOSS_FIT_ITERATIONS`] refinements, each kept only if it lowers the error.
 /// Each shelf keeps `z ≤ p`, so the cascade is passive; a low cut last gives DC
 /// [`DC_LOSS_FRACTION`] of the loss at the lowest point, its own loss divided out of the goal.
-/// No allocation and no trigonometric call: about 160 logarithms per refinement.
+/// No allocation and no trigonometric call: about 160 logarithms per refinement. Compiled for
+/// the x86-64 baseline and for AVX2 with FMA, chosen at run time like the voice's loop (its
+/// divisions over the points run four to a vector; the same bits either way).
+#[multiversion::multiversion(targets("x86_64+avx2+fma"))]
 pub fn design_constant_q(
     goal: &[f64; LOSS_FIT_POINTS],
     reference: &[f64; LOSS_FIT_POINTS],
@@ -700,36 +697,54 @@ pub fn design_constant_q(
     });
     // Residuals (weighted) at `z` and their sum of squares.
     let residuals = |z: &[f64; K]| -> ([f64; M], f64) {
-        // The sections' losses add: one logarithm of their product per point.
+        // The sections' losses add: one logarithm of their product per point. The product is
+        // taken section by section over all the points at once (each point's factors in the
+        // same order), so that the divisions run as vectors.
         let dc: f64 = (0..K)
             .map(|k| (1.0 - z[k]) / (1.0 - p[k]))
             .product::<f64>()
             .ln();
+        let mut ratio = [1.0; M];
+        for k in 0..K {
+            for (x, &c) in ratio.iter_mut().zip(&cosw) {
+                *x *= (1.0 - 2.0 * p[k] * c + p[k] * p[k]) / (1.0 - 2.0 * z[k] * c + z[k] * z[k]);
+            }
+        }
         let mut r = [0.0; M];
         let mut sum = 0.0;
         for m in 0..M {
-            let c = cosw[m];
-            let ratio: f64 = (0..K)
-                .map(|k| {
-                    (1.0 - 2.0 * p[k] * c + p[k] * p[k]) / (1.0 - 2.0 * z[k] * c + z[k] * z[k])
-                })
-                .product();
-            let l = 0.5 * ratio.ln() + dc;
+            let l = 0.5 * ratio[m].ln() + dc;
             r[m] = (goal[m] - l) * weight[m];
             sum += r[m] * r[m];
         }
         (r, sum)
     };
     let step = |z: &[f64; K], r: &[f64; M]| -> Option<[f64; K]> {
+        // The Jacobian, d(shelf_nepers)/dz = −(z − c)/(1 − 2zc + z²) − 1/(1 − z), section by
+        // section over all the points (vector divisions), then the normal equations (symmetric)
+        // summed point by point.
+        let mut jacobian = [[0.0; M]; K];
+        for (row, &zk) in jacobian.iter_mut().zip(z) {
+            let dc = 1.0 / (1.0 - zk);
+            for ((x, &c), &w) in row.iter_mut().zip(&cosw).zip(&weight) {
+                *x = (-(zk - c) / (1.0 - 2.0 * zk * c + zk * zk) - dc) * w;
+            }
+        }
         let mut a = [[0.0; K]; K];
         let mut b = [0.0; K];
         for m in 0..M {
-            let j: [f64; K] = core::array::from_fn(|k| shelf_nepers_dz(z[k], cosw[m]) * weight[m]);
+            let j: [f64; K] = core::array::from_fn(|k| jacobian[k][m]);
             for i in 0..K {
                 b[i] += j[i] * r[m];
-                for k in 0..K {
+                for k in i..K {
                     a[i][k] += j[i] * j[k];
                 }
+            }
+        }
+        // The lower triangle is the upper one (each product the same bits either way round).
+        for i in 1..K {
+            for k in 0..i {
+                a[i][k] = a[k][i];
             }
         }
         let dz = solve(a, b)?;
