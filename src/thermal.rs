@@ -158,7 +158,7 @@ impl ThermalContact {
         coeffs.mu_scale * coeffs.calibration.mu(self.theta_k)
     }
 
-    #[inline]
+    #[inline(always)]
     fn set_force(&mut self, coeffs: &ThermalCoefficients, force_n: f64) {
         if force_n != self.force_cache_n {
             let f = force_n.max(MIN_CONTACT_FORCE_N);
