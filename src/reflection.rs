@@ -162,8 +162,8 @@ pub fn allpass_phase_delay(a: f64, w: f64) -> f64 {
 /// their arctangents were most of its cost. The product's argument is the sum while each partial
 /// product stays in the right half-plane: one there, times a factor whose argument is below π
 /// in size, lands there again only if the summed argument is within ±π/2. Where one does not
-/// (which a filter section's small phase at the fundamental never does), the arctangents are
-/// summed one by one. For factors of moderate size, as filter sections' responses are.
+/// (the loss shelves and the band limit stay well inside at the fundamental), the arctangents
+/// are summed one by one. For factors of moderate size, as filter sections' responses are.
 pub fn summed_args<const N: usize>(factors: [(f64, f64); N]) -> f64 {
     let (mut re, mut im) = (1.0, 0.0);
     for (fr, fi) in factors {
@@ -614,7 +614,7 @@ impl ConstantQLoss {
     /// Phase delay (samples) at `w` rad/sample (w > 0). A section's phase delay is
     /// (arg(1 − p·e^{−iω}) − arg(1 − z·e^{−iω}))/ω, −arg of its response over ω; the sections'
     /// arguments are summed by [`summed_args`], each section as the one factor
-    /// (1 − p·e^{−iω})·conj(1 − z·e^{−iω}) with p·sin ω and z·sin ω in place of their negatives.
+    /// (1 − p·e^{−iω})·conj(1 − z·e^{−iω}).
     pub fn phase_delay(&self, w: f64) -> f64 {
         let (c, s) = (w.cos(), w.sin());
         let factors = self.sections.map(|q| {
