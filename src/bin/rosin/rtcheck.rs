@@ -616,6 +616,50 @@ impl Pinning {
     }
 }
 
+/// Each block's times as an audio loop records them, and the speed reference taken just before
+/// the run. Allocated, and every page written, before the run: recording a block is two stores.
+pub(crate) struct BlockLog {
+    wall: Vec<u32>,
+    cpu: Vec<u32>,
+    speed_before: f64,
+}
+
+impl BlockLog {
+    /// Room for `blocks` blocks, and the speed reference's first measure (call on the audio
+    /// thread just before its first block).
+    pub(crate) fn start(blocks: usize, reference: &mut SpeedReference) -> Self {
+        // Non-zero fill: every page is written (mapped) now, not by a page fault mid-run.
+        let wall = vec![u32::MAX; blocks];
+        let cpu = vec![u32::MAX; blocks];
+        Self {
+            wall,
+            cpu,
+            speed_before: reference.measure(),
+        }
+    }
+
+    /// Records block `k`'s times.
+    pub(crate) fn record(&mut self, k: usize, time: BlockTime) {
+        self.wall[k] = time.wall;
+        self.cpu[k] = time.cpu;
+    }
+
+    /// Ends the run: the speed reference's second measure (call just after the last block), with
+    /// the pacer's wake-ups.
+    pub(crate) fn finish(mut self, reference: &mut SpeedReference, wakeup: WakeStats) -> AudioRun {
+        let speed = SpeedStats {
+            before_ns_per_voice_sample: self.speed_before,
+            after_ns_per_voice_sample: reference.measure(),
+        };
+        AudioRun {
+            cpu: CpuTimeStats::of(&mut self.cpu),
+            nanos: self.wall,
+            speed,
+            wakeup,
+        }
+    }
+}
+
 /// What an audio thread measured over a run.
 pub(crate) struct AudioRun {
     /// Each block's wall-clock time (ns).
@@ -741,13 +785,10 @@ fn measure(config: &VoiceConfig, options: &RunOptions) -> Result<Report, CliErro
             let mut on = vec![true; n];
             let mut mix = vec![0.0f32; block];
             let mut scratch = vec![0.0f32; block];
-            // Non-zero fill: every page is written (mapped) now, not by a page fault mid-run.
-            let mut nanos = vec![u32::MAX; blocks];
-            let mut cpu_nanos = vec![u32::MAX; blocks];
             let s = &audio_shared;
-            let speed_before = reference.measure();
+            let mut log = BlockLog::start(blocks, &mut reference);
             let mut pacer = Pacer::new(period, spin, blocks);
-            for (slot, cpu_slot) in nanos.iter_mut().zip(cpu_nanos.iter_mut()) {
+            for k in 0..blocks {
                 let clock = BlockClock::start();
                 while let Ok(cmd) = cmd_rx.pop() {
                     match cmd {
@@ -788,23 +829,13 @@ fn measure(config: &VoiceConfig, options: &RunOptions) -> Result<Report, CliErro
                     }
                 }
                 let peak = mix.iter().fold(0.0f32, |p, x| p.max(x.abs()));
-                let time = clock.stop(self_test);
-                (*slot, *cpu_slot) = (time.wall, time.cpu);
+                log.record(k, clock.stop(self_test));
                 let _ = meter_tx.push(Meter { peak });
                 pacer.wait();
             }
-            let speed = SpeedStats {
-                before_ns_per_voice_sample: speed_before,
-                after_ns_per_voice_sample: reference.measure(),
-            };
+            let run = log.finish(&mut reference, pacer.wakeups());
             s.stop.store(true, Ordering::Release);
             let faults: u64 = pool.iter().map(|v| v.fault_count()).sum();
-            let run = AudioRun {
-                nanos,
-                cpu: CpuTimeStats::of(&mut cpu_nanos),
-                speed,
-                wakeup: pacer.wakeups(),
-            };
             (run, realtime, pinned, faults)
         })
         .map_err(|e| CliError::other(format!("cannot start the audio thread: {e}")))?;

@@ -42,8 +42,8 @@
 //! `pthread_mutex_lock`, ...) are exported, so the plugin's calls bind to them too.
 
 use crate::rtcheck::{
-    become_audio_thread, AudioRun, BlockClock, BlockStats, CpuTimeStats, Meter, Pacer, Pinning,
-    Report, RunOptions, SpeedReference, SpeedStats,
+    become_audio_thread, AudioRun, BlockClock, BlockLog, BlockStats, Meter, Pacer, Pinning, Report,
+    RunOptions, SpeedReference,
 };
 use crate::CliError;
 use atomic_float::AtomicF64;
@@ -847,14 +847,11 @@ impl AudioThread {
         let mut events = EventBuffer::with_capacity(event_capacity);
         // Room for a note end per event, plus the ends the plugin deferred.
         let mut out_events = EventBuffer::with_capacity(event_capacity + 256);
-        // Non-zero fill: every page is written (mapped) now, not by a page fault mid-run.
-        let mut nanos = vec![u32::MAX; blocks];
-        let mut cpu_nanos = vec![u32::MAX; blocks];
         let mut faults = 0u64;
         let mut steady_time = 0u64;
-        let speed_before = reference.measure();
+        let mut log = BlockLog::start(blocks, &mut reference);
         let mut pacer = Pacer::new(period, spin, blocks);
-        for (k, (slot, cpu_slot)) in nanos.iter_mut().zip(cpu_nanos.iter_mut()).enumerate() {
+        for k in 0..blocks {
             let clock = BlockClock::start();
             events.clear();
             out_events.clear();
@@ -927,23 +924,14 @@ impl AudioThread {
                 peak = peak.max(a);
             }
             faults += u64::from(bad);
-            let time = clock.stop(self_test);
-            (*slot, *cpu_slot) = (time.wall, time.cpu);
+            log.record(k, clock.stop(self_test));
             let _ = meter_tx.push(Meter { peak });
             pacer.wait();
         }
-        let speed = SpeedStats {
-            before_ns_per_voice_sample: speed_before,
-            after_ns_per_voice_sample: reference.measure(),
-        };
+        let run = log.finish(&mut reference, pacer.wakeups());
         s.stop.store(true, Ordering::Release);
         Ok(AudioResult {
-            run: AudioRun {
-                nanos,
-                cpu: CpuTimeStats::of(&mut cpu_nanos),
-                speed,
-                wakeup: pacer.wakeups(),
-            },
+            run,
             realtime,
             pinned,
             faults,
