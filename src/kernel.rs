@@ -182,6 +182,13 @@ impl ConductionKernel {
     }
 }
 
+/// The history weights `weights_j·E_j` of [`ModeBank::history_of`]: each node's weight times
+/// its decay over one step.
+#[inline(always)]
+pub fn history_weights(weights: &[f64; MODES], decay: &[f64; MODES]) -> [f64; MODES] {
+    std::array::from_fn(|j| weights[j] * decay[j])
+}
+
 /// The node states of one surface.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct ModeBank {
@@ -200,12 +207,22 @@ impl ModeBank {
     /// `Σ weights_j·E_j·s_j[n−1]`.
     #[inline(always)]
     pub fn history_weighted(&self, weights: &[f64; MODES], decay: &[f64; MODES]) -> f64 {
+        self.history_of(&history_weights(weights, decay))
+    }
+
+    /// History part of the flux for history weights `h_j = weights_j·E_j` formed beforehand
+    /// ([`history_weights`]): `Σ h_j·s_j[n−1]`, the same bits as
+    /// [`ModeBank::history_weighted`]. The heat model keeps the products while the weights
+    /// and decays hold still (the decays move only while the bow slips, the disc weights only
+    /// with the bow force), which saves eleven multiplications per side and sample.
+    #[inline(always)]
+    pub fn history_of(&self, h: &[f64; MODES]) -> f64 {
         // Four partial sums: this sum is on the heat model's path from one sample to the next
         // (θ[n−1] → states → history → θ[n]), where one running sum would chain eleven
         // additions.
         let mut acc = [0.0; 4];
         for j in 0..MODES {
-            acc[j % 4] += weights[j] * decay[j] * self.s[j];
+            acc[j % 4] += h[j] * self.s[j];
         }
         (acc[0] + acc[1]) + (acc[2] + acc[3])
     }

@@ -27,7 +27,7 @@ use crate::calibration::{ThermalCalibration, RENEWAL_FACTOR};
 use crate::config::{ContactConfig, StringConduction};
 use crate::error::ConfigError;
 use crate::friction_curve::FrictionCurve;
-use crate::kernel::{ConductionKernel, ModeBank, DISC_STEADY_FACTOR, MODES};
+use crate::kernel::{history_weights, ConductionKernel, ModeBank, DISC_STEADY_FACTOR, MODES};
 use std::f64::consts::PI;
 use std::sync::Arc;
 
@@ -103,13 +103,16 @@ pub struct ThermalContact {
     bow_side: ModeBank,
     decay: [f64; MODES],
     gain: [f64; MODES],
+    /// The bow side's history weights for `decay` ([`history_weights`]).
+    bow_history: [f64; MODES],
     last_gamma: f64,
     bow_gain: f64,
     force_cache_n: f64,
     inv_area: f64,
     inv_radius: f64,
     radius: f64,
-    string_weights: [f64; MODES],
+    /// The string side's history weights: its node weights times the stationary decays.
+    string_history: [f64; MODES],
     /// The a²/D the disc weights were computed for (0: not yet).
     weights_a2_over_d: f64,
     string_gain: f64,
@@ -126,13 +129,14 @@ impl ThermalContact {
             bow_side: ModeBank::default(),
             decay: *d,
             gain: *g,
+            bow_history: history_weights(coeffs.kernel.weights(), d),
             last_gamma: 0.0,
             bow_gain: ModeBank::gain(&coeffs.kernel, g),
             force_cache_n: f64::NAN,
             inv_area: 0.0,
             inv_radius: 0.0,
             radius: 0.0,
-            string_weights: [0.0; MODES],
+            string_history: [0.0; MODES],
             weights_a2_over_d: 0.0,
             string_gain: 0.0,
             string_steady: 0.0,
@@ -174,13 +178,15 @@ impl ThermalContact {
                     let a2_over_d = self.radius * self.radius / coeffs.d_string;
                     let moved = a2_over_d / self.weights_a2_over_d - 1.0;
                     if !(moved.abs() <= DISC_WEIGHT_TOLERANCE) {
-                        self.string_gain = k.disc_weights(a2_over_d, &mut self.string_weights);
+                        let mut weights = [0.0; MODES];
+                        self.string_gain = k.disc_weights(a2_over_d, &mut weights);
+                        self.string_history = history_weights(&weights, k.stationary().0);
                         self.weights_a2_over_d = a2_over_d;
                     }
                     self.string_steady = DISC_STEADY_FACTOR * coeffs.k_string * self.inv_radius;
                 }
                 StringConduction::OneDimensional => {
-                    self.string_weights = *k.weights();
+                    self.string_history = history_weights(k.weights(), k.stationary().0);
                     self.string_gain = ModeBank::gain(k, k.stationary().1);
                     self.string_steady = 0.0;
                 }
@@ -210,14 +216,15 @@ impl ThermalContact {
         if gamma != self.last_gamma {
             k.coefficients(gamma, &mut self.decay, &mut self.gain);
             self.bow_gain = ModeBank::gain(k, &self.gain);
+            self.bow_history = history_weights(k.weights(), &self.decay);
             self.last_gamma = gamma;
         }
         let (d0, g0) = k.stationary();
         let h = k.step_s();
         let prev = self.theta_k;
-        let string_hist = self.string_side.history_weighted(&self.string_weights, d0);
+        let string_hist = self.string_side.history_of(&self.string_history);
         let string_gain = self.string_gain;
-        let bow_hist = self.bow_side.history(k, &self.decay);
+        let bow_hist = self.bow_side.history_of(&self.bow_history);
         // Convection per unit area: ρcδ·u·a/A.
         let convection = coeffs.layer_capacity * u * self.radius * self.inv_area;
         let renew = 1.0 + h * gamma;
