@@ -126,18 +126,22 @@ const LANE_BRIDGE: usize = 0;
 const LANE_FINGER: usize = 1;
 /// The number of segments, each a lane of [`Filters`].
 const LANES: usize = 4;
+/// The transverse segments, the first lanes of [`Filters`]: only they have a dispersion
+/// allpass (torsional waves are not dispersive).
+const TRANSVERSE_LANES: usize = 2;
 
 /// The reflection filters of the four segments (band limit, constant-Q loss, dispersion), run
 /// together as four lanes of one filter so that each step is one vector operation; lane `l`
 /// keeps segment `l`'s coefficients (refreshed by every design). Each lane computes exactly
-/// what a filter of its own would, in the same order.
+/// what a filter of its own would, in the same order. The dispersion runs on the transverse
+/// lanes alone: the torsional ones would only pass through a cascade of coefficient 0.
 #[derive(Debug, Clone, PartialEq)]
 struct Filters {
     band: BandLimitState<LANES>,
     loss: ConstantQLossState<LANES>,
     loss_coeffs: ConstantQLossLanes<LANES>,
-    dispersion: AllpassCascade<LANES>,
-    dispersion_coeffs: [f64; LANES],
+    dispersion: AllpassCascade<TRANSVERSE_LANES>,
+    dispersion_coeffs: [f64; TRANSVERSE_LANES],
 }
 
 impl Filters {
@@ -148,14 +152,15 @@ impl Filters {
             loss: ConstantQLossState::default(),
             loss_coeffs: ConstantQLossLanes::new([&lossless; LANES]),
             dispersion: AllpassCascade::default(),
-            dispersion_coeffs: [0.0; LANES],
+            dispersion_coeffs: [0.0; TRANSVERSE_LANES],
         }
     }
 
     /// The lanes' coefficients from the segments' (in lane order).
     fn set_coefficients(&mut self, segments: [&Segment; LANES]) {
         self.loss_coeffs = ConstantQLossLanes::new(segments.map(|s| &s.loss));
-        self.dispersion_coeffs = segments.map(|s| s.dispersion_coeff);
+        self.dispersion_coeffs =
+            [segments[LANE_BRIDGE], segments[LANE_FINGER]].map(|s| s.dispersion_coeff);
     }
 
     /// The waves `x` read from the four lines, reflected (before the ends' sign inversion).
@@ -163,11 +168,18 @@ impl Filters {
     fn tick(&mut self, band: &BandLimit, x: [f64; LANES]) -> [f64; LANES] {
         let y = self.band.tick_lanes(band, x);
         let y = self.loss.tick_lanes(&self.loss_coeffs, y);
-        self.dispersion.tick_lanes(self.dispersion_coeffs, y)
+        let d = self
+            .dispersion
+            .tick_lanes(self.dispersion_coeffs, [y[LANE_BRIDGE], y[LANE_FINGER]]);
+        [d[0], d[1], y[2], y[3]]
     }
 
-    /// Adds a primed segment's filter states to lane `lane`.
+    /// Adds a primed segment's filter states to lane `lane`, a transverse one.
     fn add_to_lane(&mut self, lane: usize, (b, l, d): &Primed) {
+        debug_assert!(
+            lane < TRANSVERSE_LANES,
+            "only transverse segments are primed"
+        );
         self.band.add_to_lane(lane, b);
         self.loss.add_to_lane(lane, l);
         self.dispersion.add_to_lane(lane, d);
