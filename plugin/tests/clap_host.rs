@@ -716,50 +716,66 @@ fn percentile(sorted: &[Duration], p: f64) -> Duration {
     sorted[((sorted.len() - 1) as f64 * p).round() as usize]
 }
 
+/// The plugin's cost at each quality: 8 and then 16 notes held for 2 s from their onsets
+/// (256-sample blocks at 48 kHz, as fast as the plugin renders). The two loads separate the
+/// instance's own cost (the body, the open strings, the host's calls) from each voice's, and
+/// the line through them gives the load of 64 voices, which the plugin's 16-voice pool cannot
+/// play (issue 14 asks for 64 under 25 % of one core at normal quality).
 #[test]
 fn cpu_cost_of_sixteen_voices() {
     let rate = 48_000.0;
     let block = 256;
     for quality in ["Draft", "Normal", "High"] {
-        let mut s = Session::new(rate, block as u32);
-        let q = s.param("Quality");
-        let text_value = s.text_to_value(q.id, quality).unwrap();
-        s.render(block, block, &[(0, Ev::Param(q.id, text_value))]);
-        s.activate(rate, block as u32);
-        let mut events = bufs();
-        let mut times = Vec::new();
-        let total = seconds(rate, 2.0);
-        let mut pos = 0;
-        let start = Instant::now();
-        while pos < total {
-            let t = Instant::now();
-            let out = s.process(block, &events);
-            times.push(t.elapsed());
-            check_samples(&out.channels[0], "16 voices");
-            events = clack_host::prelude::EventBuffer::new();
-            pos += block;
+        let mut loads = Vec::new();
+        for notes in [8, 16] {
+            let mut s = Session::new(rate, block as u32);
+            let q = s.param("Quality");
+            let text_value = s.text_to_value(q.id, quality).unwrap();
+            s.render(block, block, &[(0, Ev::Param(q.id, text_value))]);
+            s.activate(rate, block as u32);
+            let mut events = bufs(notes);
+            let mut times = Vec::new();
+            let total = seconds(rate, 2.0);
+            let mut pos = 0;
+            let start = Instant::now();
+            while pos < total {
+                let t = Instant::now();
+                let out = s.process(block, &events);
+                times.push(t.elapsed());
+                check_samples(&out.channels[0], "held notes");
+                events = clack_host::prelude::EventBuffer::new();
+                pos += block;
+            }
+            let wall = start.elapsed().as_secs_f64();
+            let audio = pos as f64 / rate;
+            times.sort();
+            let load = 100.0 * wall / audio;
+            eprintln!(
+                "{quality}: {notes} voices at 48 kHz: {load:.1}% of one core ({:.2}% per voice); \
+                 block of {block}: p50 {:?} p99 {:?} p99.9 {:?} max {:?} (deadline {:?})",
+                load / notes as f64,
+                percentile(&times, 0.5),
+                percentile(&times, 0.99),
+                percentile(&times, 0.999),
+                times.last().unwrap(),
+                Duration::from_secs_f64(block as f64 / rate),
+            );
+            loads.push(load);
         }
-        let wall = start.elapsed().as_secs_f64();
-        let audio = pos as f64 / rate;
-        times.sort();
-        let load = 100.0 * wall / audio;
+        let per_voice = (loads[1] - loads[0]) / 8.0;
+        let instance = loads[1] - 16.0 * per_voice;
         eprintln!(
-            "{quality}: 16 voices at 48 kHz: {load:.1}% of one core ({:.2}% per voice); \
-             block of {block}: p50 {:?} p99 {:?} p99.9 {:?} max {:?} (deadline {:?})",
-            load / 16.0,
-            percentile(&times, 0.5),
-            percentile(&times, 0.99),
-            percentile(&times, 0.999),
-            times.last().unwrap(),
-            Duration::from_secs_f64(block as f64 / rate),
+            "{quality}: {per_voice:.2}% of one core per voice, {instance:.1}% for the instance; \
+             64 voices at that rate: {:.1}%",
+            instance + 64.0 * per_voice
         );
     }
 }
 
-/// Sixteen note-ons at time 0 (keys 36, 38, ..., 66).
-fn bufs() -> clack_host::prelude::EventBuffer {
+/// `notes` note-ons at time 0 (keys 36, 38, ...).
+fn bufs(notes: i32) -> clack_host::prelude::EventBuffer {
     let mut buf = clack_host::prelude::EventBuffer::new();
-    for i in 0..16 {
+    for i in 0..notes {
         on(100 + i, 36 + 2 * i as i16).push_to(&mut buf, 0);
     }
     buf
