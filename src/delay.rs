@@ -60,6 +60,9 @@ pub struct DelayLine {
     buf: Vec<f32>,
     mask: usize,
     write: usize,
+    /// [`DelayLine::max_delay`], kept: it bounds every retap, on every sample of a glide, and
+    /// converting the ring's length to f64 there each time costs a dozen instructions.
+    max_delay: f64,
 }
 
 impl DelayLine {
@@ -71,12 +74,13 @@ impl DelayLine {
             buf: vec![0.0; len + MIRROR],
             mask: len - 1,
             write: 0,
+            max_delay: (len - 3) as f64,
         }
     }
 
     /// Largest delay (samples) that can be read.
     pub fn max_delay(&self) -> f64 {
-        (self.mask + 1 - 3) as f64
+        self.max_delay
     }
 
     /// Memory held (bytes).
@@ -110,9 +114,13 @@ impl DelayLine {
     /// Precomputes the interpolator for `delay` (clamped as in [`DelayLine::read`]).
     #[inline]
     pub fn tap(&self, delay: f64) -> Tap {
-        let delay = delay.clamp(MIN_DELAY_SAMPLES, self.max_delay());
-        let i = delay as usize;
-        let a = delay - i as f64;
+        let delay = delay.clamp(MIN_DELAY_SAMPLES, self.max_delay);
+        // The whole samples through i32, which x86-64 converts to and from f64 in one
+        // instruction each (usize takes about a dozen; a line is far shorter than 2³¹
+        // samples): the same index and fraction, on every sample of a glide.
+        let whole = delay as i32;
+        let a = delay - f64::from(whole);
+        let i = whole as usize;
         let am1 = a - 1.0;
         let am2 = a - 2.0;
         let ap1 = a + 1.0;
