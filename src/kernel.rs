@@ -454,8 +454,11 @@ impl DiscFactor {
             return 1.0 - (1.0 - last) * (DISC_SIGMA_MAX / sigma).sqrt();
         }
         let x = log_ratio * self.inv_step;
-        let i = (x as usize).min(DISC_TABLE_LEN - 2);
-        let f = x - i as f64;
+        // The cell through i32, as `delay::DelayLine::tap` does (the same cell and fraction;
+        // eleven of these on every other sample while the bow force moves).
+        let i = (x as i32).clamp(0, DISC_TABLE_LEN as i32 - 2);
+        let f = x - f64::from(i);
+        let i = i as usize;
         self.m[i] + f * (self.m[i + 1] - self.m[i])
     }
 }
