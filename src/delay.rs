@@ -115,9 +115,10 @@ impl DelayLine {
     #[inline]
     pub fn tap(&self, delay: f64) -> Tap {
         let delay = delay.clamp(MIN_DELAY_SAMPLES, self.max_delay);
-        // The whole samples through i32, which x86-64 converts to and from f64 in one
-        // instruction each (usize takes about a dozen; a line is far shorter than 2³¹
-        // samples): the same index and fraction, on every sample of a glide.
+        // The whole samples through i32, which x86-64 converts to and from f64 with one
+        // conversion instruction each way and a saturation check of a few more (usize takes
+        // about a dozen; a line is far shorter than 2³¹ samples): the same index and fraction,
+        // on every sample of a glide.
         let whole = delay as i32;
         let a = delay - f64::from(whole);
         let i = whole as usize;

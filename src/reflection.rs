@@ -186,9 +186,9 @@ pub fn summed_args<const N: usize>(factors: [(f64, f64); N]) -> f64 {
 /// that, taking the drop only at a midpoint within [`DISPERSION_ROOT_MARGIN`] of it. The drop
 /// falls monotonically with the coefficient, so every comparison comes out as the drop's would,
 /// and the coefficient is the one that halving on the drop alone gives, bit for bit, from 5 to
-/// 11 drops instead of 15 (one of them at a = 0, whose arctangents are of 0). A retune of the string runs this for both transverse segments
-/// whenever f0 or β has moved (see `crate::waveguide`), many times a second under vibrato or a
-/// glide.
+/// 11 drops instead of 15 (one of them at a = 0, whose arctangents are of 0). A retune of the
+/// string runs this for both transverse segments whenever f0 or β has moved (see
+/// `crate::waveguide`), many times a second under vibrato or a glide.
 pub fn design_dispersion(drop_samples: f64, w0: f64, wd: f64) -> f64 {
     if !(drop_samples > 1e-6) || wd <= w0 {
         return 0.0;
