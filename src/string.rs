@@ -24,7 +24,7 @@ use crate::friction_curve::{CurveMemory, FrictionCurve};
 use crate::pluck::{Pluck, PluckWaves};
 use crate::thermal::{ThermalCoefficients, ThermalContact};
 use crate::touch::{damping_coefficient, Touch};
-use crate::waveguide::{Incoming, Waveguide};
+use crate::waveguide::{pitch_spread, Incoming, Waveguide};
 
 /// Time between checks for a filter redesign while f0 or β move (s); the delays follow every
 /// sample, so the pitch is always exact up to the filters' phase delays.
@@ -37,10 +37,20 @@ pub const REDESIGN_F0_RELATIVE: f64 = 1e-3;
 /// since the last update reaches this many samples (at most 0.005 cent at 147 Hz, 0.07 cent at
 /// 2 kHz); a fast glide updates them every sample, slow β automation every few samples.
 pub const DELAY_UPDATE_SAMPLES: f64 = 1e-3;
-/// A moving β triggers a redesign once it has moved this far (relative) from the design. β only
-/// splits the loss and dispersion between the two segments (the loop's totals do not depend on
-/// it), so a lag of 2 % is inaudible.
+/// A moving β triggers a redesign once it has moved at most this far (relative) from the design.
+/// β only splits the loss and dispersion between the two segments (the loop's totals do not
+/// depend on it), so a lag of 2 % is inaudible. Each string's own threshold lies between half
+/// of this and this ([`redesign_beta_threshold`]).
 pub const REDESIGN_BETA_RELATIVE: f64 = 2e-2;
+
+/// The relative move of β that redesigns a string last designed at `f0_hz`: between half of
+/// [`REDESIGN_BETA_RELATIVE`] and all of it, spread over the pitches as the loss refits are
+/// ([`crate::waveguide::pitch_spread`]). With one threshold, voices that follow one bow-position
+/// parameter from the same design (a chord, or every voice once β has held still) would all
+/// retune in the same block, about a µs each.
+pub fn redesign_beta_threshold(f0_hz: f64) -> f64 {
+    0.5 * REDESIGN_BETA_RELATIVE * (1.0 + pitch_spread(f0_hz))
+}
 /// Internal samples between flushes of tiny filter and conduction states to zero. Between
 /// flushes a state decays by at most ~1e-4 per sample, so from the 1e-30 threshold it stays far
 /// above the f64 subnormal range (2.2e-308).
@@ -73,6 +83,8 @@ pub struct BowedString {
     beta: Ramp,
     f0: Ramp,
     designed: (f64, f64),
+    /// [`redesign_beta_threshold`] of the designed f0.
+    designed_beta_threshold: f64,
     design_countdown: u32,
     design_interval: u32,
     delay_drift: f64,
@@ -128,6 +140,7 @@ impl BowedString {
             beta: Ramp::new(controls.beta),
             f0: Ramp::new(controls.f0_hz),
             designed: (f64::NAN, f64::NAN),
+            designed_beta_threshold: REDESIGN_BETA_RELATIVE,
             design_countdown: 0,
             design_interval: (DESIGN_INTERVAL_S * internal_rate_hz).round().max(1.0) as u32,
             delay_drift: 0.0,
@@ -287,6 +300,7 @@ impl BowedString {
         if key != self.designed {
             self.waveguide.design(key.0, key.1);
             self.designed = key;
+            self.designed_beta_threshold = redesign_beta_threshold(key.0);
             // Loop length (samples) and its sensitivity to f0 (samples per Hz), for the drift.
             self.loop_samples = self.fs / key.0;
             self.loop_per_hz = self.loop_samples / key.0;
@@ -312,7 +326,9 @@ impl BowedString {
             if self.design_countdown == 0 {
                 self.design_countdown = self.design_interval;
                 let (df, db) = (f0 / self.designed.0 - 1.0, beta / self.designed.1 - 1.0);
-                if !(df.abs() <= REDESIGN_F0_RELATIVE && db.abs() <= REDESIGN_BETA_RELATIVE) {
+                if !(df.abs() <= REDESIGN_F0_RELATIVE && db.abs() <= self.designed_beta_threshold)
+                    || self.waveguide.losses_due(f0, beta)
+                {
                     self.redesign();
                     updated = true;
                 }

@@ -54,9 +54,15 @@ pub const LOSS_REFIT_BETA_RELATIVE: f64 = 0.05;
 /// harmless: moving the bow moves loss between the two segments while the loop's total, which
 /// sets every mode's decay, stays put (the delays are retuned at every design either way).
 pub fn beta_refit_threshold(f0_hz: f64) -> f64 {
+    LOSS_REFIT_BETA_RELATIVE * (1.0 + pitch_spread(f0_hz))
+}
+
+/// Where in `[0, 1)` a string at `f0_hz` sits in the spread of the thresholds of β that redesign
+/// it ([`beta_refit_threshold`], and the retunes' `rosin::string::redesign_beta_threshold`): the
+/// fractional part of the golden ratio times the pitch in semitones.
+pub fn pitch_spread(f0_hz: f64) -> f64 {
     let semitones = 12.0 * f0_hz.log2();
-    let spread = (semitones * 0.618_033_988_749_894_8).rem_euclid(1.0);
-    LOSS_REFIT_BETA_RELATIVE * (1.0 + spread)
+    (semitones * 0.618_033_988_749_894_8).rem_euclid(1.0)
 }
 
 /// Room (samples) kept for the bridge segment's loss-filter delay when β is clamped (the
@@ -401,13 +407,31 @@ pub struct Waveguide {
     touch_effective: f64,
     /// Whether a design has placed the read positions (a first design makes two passes).
     designed_once: bool,
-    /// The (f0, β) the loss filters were last fitted for.
-    loss_fitted_for: Option<(f64, f64)>,
+    /// What the loss filters were last fitted for.
+    loss_fit: Option<LossFit>,
     /// The band limit on the last transverse and torsional fit grids.
     band_at_fit: Option<BandAtGrid>,
     band_at_torsional_fit: Option<BandAtGrid>,
     /// The string's own f0, designed for at construction and after [`Waveguide::clear`].
     initial_f0_hz: f64,
+}
+
+/// What the loss filters were last fitted for, and the move of β that fits them again.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct LossFit {
+    f0_hz: f64,
+    beta: f64,
+    /// [`beta_refit_threshold`] of `f0_hz`.
+    beta_threshold: f64,
+}
+
+impl LossFit {
+    /// Whether f0 or β has moved past its refit threshold.
+    #[inline]
+    fn is_due(&self, f0_hz: f64, beta: f64) -> bool {
+        (f0_hz / self.f0_hz - 1.0).abs() > LOSS_REFIT_RELATIVE
+            || (beta / self.beta - 1.0).abs() > self.beta_threshold
+    }
 }
 
 impl Waveguide {
@@ -443,7 +467,7 @@ impl Waveguide {
             touch_ages: None,
             touch_effective: 0.0,
             designed_once: false,
-            loss_fitted_for: None,
+            loss_fit: None,
             band_at_fit: None,
             band_at_torsional_fit: None,
             initial_f0_hz: string.f0_hz,
@@ -489,15 +513,13 @@ impl Waveguide {
         let (ab, af) = (coeffs[0], coeffs[1]);
         // The loss filters are fitted again only when f0 or β has moved enough to matter (see
         // [`LOSS_REFIT_RELATIVE`]); every design retunes the delays and the dispersion.
-        let refit = match self.loss_fitted_for {
-            Some((f, b)) => {
-                (f0_hz / f - 1.0).abs() > LOSS_REFIT_RELATIVE
-                    || (beta / b - 1.0).abs() > beta_refit_threshold(f)
-            }
-            None => true,
-        };
+        let refit = self.loss_fit.is_none_or(|fit| fit.is_due(f0_hz, beta));
         if refit {
-            self.loss_fitted_for = Some((f0_hz, beta));
+            self.loss_fit = Some(LossFit {
+                f0_hz,
+                beta,
+                beta_threshold: beta_refit_threshold(f0_hz),
+            });
             self.fit_losses(f0_hz, beta, (ab, af), band_delay);
         }
         for (seg, total, a) in [(&mut self.bridge, tb, ab), (&mut self.finger, tf, af)] {
@@ -520,6 +542,18 @@ impl Waveguide {
             &self.tors_finger,
         ]);
         self.set_delays(f0_hz, beta);
+    }
+
+    /// Whether a design for `f0_hz` and `beta` would fit the losses again: whether either has
+    /// moved past its threshold ([`LOSS_REFIT_RELATIVE`], [`beta_refit_threshold`]) since the
+    /// last fit. A moving control asks this at every check for a redesign, so that each
+    /// string refits at its own threshold rather than at the next retune. Cheap (two
+    /// divisions); β is taken as a design would place it, from the last design's shortest
+    /// bridge segment.
+    #[inline]
+    pub fn losses_due(&self, f0_hz: f64, beta: f64) -> bool {
+        let beta = self.feasible_beta(beta, self.fs / f0_hz);
+        self.loss_fit.is_none_or(|fit| fit.is_due(f0_hz, beta))
     }
 
     /// Fits the transverse segments' constant-Q losses for `f0_hz` and `beta` (the segments'
@@ -803,7 +837,7 @@ impl Waveguide {
         // The loss fit starts from where a new waveguide's does, so that a cleared string
         // designs exactly as a new one (a fit depends on the read positions of the last).
         self.designed_once = false;
-        self.loss_fitted_for = None;
+        self.loss_fit = None;
         self.band_at_fit = None;
         self.band_at_torsional_fit = None;
         self.design(self.initial_f0_hz, 0.1);

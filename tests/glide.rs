@@ -116,3 +116,64 @@ fn the_voices_of_a_chord_refit_their_losses_at_different_moments_of_a_bow_move()
     // evenly over the 5 % range they would be 0.42 % apart).
     assert!(closest > 0.0025, "{t:?}");
 }
+
+#[test]
+fn a_chord_following_one_bow_move_refits_and_retunes_a_few_voices_at_a_time() {
+    // Twelve voices of an octave, bowed from one design at β = 0.1, follow one bow-position
+    // parameter up by 30 % over 2 s. Each must refit its losses at its own threshold and retune
+    // at its own, not at a move shared by all: a refit costs about 10 µs and a retune about 1
+    // µs, per voice. Before each string checked its refit threshold at every redesign check,
+    // refits came only with the (shared) 2 % retunes, and five or more voices refitted in one
+    // block; with one retune threshold all twelve retuned together. Refits show as a change of
+    // the bridge segment's loss filter, retunes as one of its dispersion coefficient alone.
+    let config = VoiceConfig::default();
+    let mut voices: Vec<Voice> = (0..12)
+        .map(|_| Voice::new(&config, 48_000.0).unwrap())
+        .collect();
+    let f0 = |n: usize| 146.83 * (n as f64 / 12.0).exp2();
+    let controls = |n: usize, beta: f64| Controls {
+        f0_hz: f0(n),
+        beta,
+        ..common::bowed(0.3, 0.1)
+    };
+    let mut out = [0.0f32; 64];
+    for (n, v) in voices.iter_mut().enumerate() {
+        v.set_controls(&controls(n, 0.1));
+        v.process(&mut out);
+    }
+    let blocks = 1500; // 2 s
+    let (mut most_refits, mut most_retunes) = (0, 0);
+    let mut refits = [0u32; 12];
+    for b in 1..=blocks {
+        let beta = 0.1 * (1.0 + 0.3 * b as f64 / blocks as f64);
+        let (mut refits_now, mut retunes_now) = (0, 0);
+        for (n, v) in voices.iter_mut().enumerate() {
+            let seg = |v: &Voice| {
+                let s = v.string().waveguide().segments()[0];
+                (s.loss(), s.dispersion_coeff())
+            };
+            let before = seg(v);
+            v.set_controls(&controls(n, beta));
+            v.process(&mut out);
+            let after = seg(v);
+            if after.0 != before.0 {
+                refits_now += 1;
+                refits[n] += 1;
+            } else if after.1 != before.1 {
+                retunes_now += 1;
+            }
+        }
+        most_refits = most_refits.max(refits_now);
+        most_retunes = most_retunes.max(retunes_now);
+    }
+    // β moves 30 %: every voice refits two to five times (thresholds 5–10 %).
+    assert!(refits.iter().all(|&r| (2..=5).contains(&r)), "{refits:?}");
+    assert!(
+        most_refits <= 2,
+        "{most_refits} voices refitted in one block"
+    );
+    assert!(
+        most_retunes <= 3,
+        "{most_retunes} voices retuned in one block"
+    );
+}

@@ -24,9 +24,13 @@ const BLOCKS: usize = 300;
 /// renders by up to 1.7e-6 of the peak. The references were recorded again (the same day) when
 /// each string's β refit threshold was spread over the pitches
 /// (`rosin::waveguide::beta_refit_threshold`): the β glide here refits the losses at other
-/// moments, which moved the renders by up to 2.7e-3 of the peak. A change of the physics is far larger: 0.1 % on the DC
-/// loss (`rosin::reflection::DC_LOSS_FRACTION`) moves the thermal renders by 7–8e-5 of the peak
-/// and the friction curve's by 0.36.
+/// moments, which moved the renders by up to 2.7e-3 of the peak; and again when each string began
+/// to check that threshold at every redesign check, not only at its retunes, and to retune at
+/// a threshold of its own (`rosin::string::redesign_beta_threshold`): the thermal renders moved
+/// by 4.7e-3 (draft) and 2.5e-3 (normal) of the peak, the friction curve's by 0.43 (its motion
+/// under this script is that sensitive: see the DC loss below). The tolerance is far below what
+/// a change of the physics makes: 0.1 % on the DC loss (`rosin::reflection::DC_LOSS_FRACTION`)
+/// moves the thermal renders by 7–8e-5 of the peak and the friction curve's by 0.36.
 const TOLERANCE: f64 = 1e-5;
 
 fn reference_path(model: FrictionModel, quality: Quality) -> PathBuf {

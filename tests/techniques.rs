@@ -764,19 +764,22 @@ fn voices_that_never_pluck_or_touch_are_bit_identical_to_before() {
     // and recorded again when the string became constant-Q (its loss filters changed the
     // sound; tests/string.rs) and when each string's β refit threshold was spread over the
     // pitches (`rosin::waveguide::beta_refit_threshold`; the β automation here refits at other
-    // moments): what this guards is that calls which do nothing change nothing.
+    // moments), and again when each string began to check that threshold at every redesign
+    // check and got a retune threshold of its own (`rosin::string::redesign_beta_threshold`;
+    // the same automation refits and retunes at other moments again): what this guards is that
+    // calls which do nothing change nothing.
     let before = [
         (
             FrictionModel::Thermal,
             Quality::Draft,
-            0x7cf6_3216_a3a2_2195u64,
+            0x9a1c_3ae0_a024_acfau64,
         ),
         (
             FrictionModel::Thermal,
             Quality::Normal,
-            0x4fad_2558_b8ec_1d8d,
+            0x4684_3c09_7409_00b9,
         ),
-        (FrictionModel::Curve, Quality::High, 0x5820_584b_8017_0c58),
+        (FrictionModel::Curve, Quality::High, 0x5559_ced6_fe97_8306),
     ];
     for (model, quality, hash) in before {
         let plain = automation_hash(model, quality, |_, _| {});
