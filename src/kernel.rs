@@ -102,7 +102,7 @@ impl ConductionKernel {
     ///
     /// The heat model asks for these on every sample while the bow slips. Always inlined, and
     /// with the test for a kernel still being built outside the loop, so that the voice's AVX2
-    /// build runs the eleven divisions as vectors (987 → 947 instructions per sample for a
+    /// build runs the eleven divisions as vectors (987 → 953 instructions per sample for a
     /// voice that only slips; the same bits).
     #[inline(always)]
     pub fn coefficients(&self, gamma: f64, decay: &mut [f64; MODES], gain: &mut [f64; MODES]) {

@@ -37,8 +37,8 @@ pub const REDESIGN_F0_RELATIVE: f64 = 1e-3;
 /// since the last update reaches this many samples (at most 0.005 cent at 147 Hz, 0.07 cent at
 /// 2 kHz); a fast glide updates them every sample, slow β automation every few samples.
 pub const DELAY_UPDATE_SAMPLES: f64 = 1e-3;
-/// A moving β triggers a redesign once it has moved at most this far (relative) from the design.
-/// β only splits the loss and dispersion between the two segments (the loop's totals do not
+/// The largest relative move of β from the design before a moving β triggers a redesign. β
+/// only splits the loss and dispersion between the two segments (the loop's totals do not
 /// depend on it), so a lag of 2 % is inaudible. Each string's own threshold lies between half
 /// of this and this ([`redesign_beta_threshold`]).
 pub const REDESIGN_BETA_RELATIVE: f64 = 2e-2;
@@ -51,6 +51,7 @@ pub const REDESIGN_BETA_RELATIVE: f64 = 2e-2;
 pub fn redesign_beta_threshold(f0_hz: f64) -> f64 {
     0.5 * REDESIGN_BETA_RELATIVE * (1.0 + pitch_spread(f0_hz))
 }
+
 /// Internal samples between flushes of tiny filter and conduction states to zero. Between
 /// flushes a state decays by at most ~1e-4 per sample, so from the 1e-30 threshold it stays far
 /// above the f64 subnormal range (2.2e-308).
