@@ -79,55 +79,43 @@ impl ConductionKernel {
                 xi[j].sqrt() * delta / PI
             };
         }
-        let mut k = Self {
+        // The stationary coefficients (γ = 0), from which every swept side's are formed.
+        let rate_h = xi.map(|x| x * h);
+        let decay0 = rate_h.map(|r| (-r).exp());
+        let gain0: [f64; MODES] = std::array::from_fn(|j| (1.0 - decay0[j]) / rate_h[j]);
+        let modal_first: f64 = (0..MODES).map(|j| w[j] * gain0[j]).sum();
+        Self {
             h,
             xi,
             w,
-            decay0: [0.0; MODES],
-            gain0: [0.0; MODES],
-            c_inst: 0.0,
+            decay0,
+            gain0,
+            c_inst: 2.0 / (PI * h).sqrt() - modal_first,
             disc: DiscFactor::smoothed(delta),
             log_xi_over_sigma_min: xi.map(|x| (x / DISC_SIGMA_MIN).ln()),
-        };
-        let (mut d0, mut g0) = ([0.0; MODES], [0.0; MODES]);
-        k.coefficients(0.0, &mut d0, &mut g0);
-        k.decay0 = d0;
-        k.gain0 = g0;
-        let modal_first: f64 = (0..MODES).map(|j| w[j] * g0[j]).sum();
-        k.c_inst = 2.0 / (PI * h).sqrt() - modal_first;
-        k
+        }
     }
 
-    /// Per-step decay `E_j` and input gain `b_j` at renewal rate `gamma` (1/s).
+    /// Per-step decay `E_j = E_j(0)·e^(−γh)` and input gain `b_j = (1 − E_j)/((ξ_j + γ)·h)` at
+    /// renewal rate `gamma` (1/s).
     ///
-    /// The heat model asks for these on every sample while the bow slips. Always inlined, and
-    /// with the test for a kernel still being built outside the loop, so that the voice's AVX2
-    /// build runs the eleven divisions as vectors (987 → 953 instructions per sample for a
-    /// voice that only slips; the same bits).
+    /// The heat model asks for these on every sample while the bow slips. Always inlined, with
+    /// no branch in the loop, so that the voice's AVX2 build runs the eleven divisions as vectors
+    /// (about 40 fewer instructions per sample, of 990, for a voice that only slips; the same
+    /// bits).
     #[inline(always)]
     pub fn coefficients(&self, gamma: f64, decay: &mut [f64; MODES], gain: &mut [f64; MODES]) {
-        // decay0 is filled once by `new`; before that, compute from scratch.
-        let built = self.decay0[0] != 0.0;
-        if gamma == 0.0 && built {
+        if gamma == 0.0 {
             *decay = self.decay0;
             *gain = self.gain0;
             return;
         }
-        if built {
-            let eg = (-gamma * self.h).exp();
-            for j in 0..MODES {
-                let rate_h = (self.xi[j] + gamma) * self.h;
-                let e = self.decay0[j] * eg;
-                decay[j] = e;
-                gain[j] = (1.0 - e) / rate_h;
-            }
-        } else {
-            for j in 0..MODES {
-                let rate_h = (self.xi[j] + gamma) * self.h;
-                let e = (-rate_h).exp();
-                decay[j] = e;
-                gain[j] = (1.0 - e) / rate_h;
-            }
+        let eg = (-gamma * self.h).exp();
+        for j in 0..MODES {
+            let rate_h = (self.xi[j] + gamma) * self.h;
+            let e = self.decay0[j] * eg;
+            decay[j] = e;
+            gain[j] = (1.0 - e) / rate_h;
         }
     }
 

@@ -513,7 +513,7 @@ impl Waveguide {
         let (ab, af) = (coeffs[0], coeffs[1]);
         // The loss filters are fitted again only when f0 or β has moved enough to matter (see
         // [`LOSS_REFIT_RELATIVE`]); every design retunes the delays and the dispersion.
-        let refit = self.loss_fit.is_none_or(|fit| fit.is_due(f0_hz, beta));
+        let refit = self.refit_due(f0_hz, beta);
         if refit {
             self.loss_fit = Some(LossFit {
                 f0_hz,
@@ -552,7 +552,12 @@ impl Waveguide {
     /// bridge segment.
     #[inline]
     pub fn losses_due(&self, f0_hz: f64, beta: f64) -> bool {
-        let beta = self.feasible_beta(beta, self.fs / f0_hz);
+        self.refit_due(f0_hz, self.feasible_beta(beta, self.fs / f0_hz))
+    }
+
+    /// Whether the losses are due a fit for `f0_hz` and a feasible `beta`.
+    #[inline]
+    fn refit_due(&self, f0_hz: f64, beta: f64) -> bool {
         self.loss_fit.is_none_or(|fit| fit.is_due(f0_hz, beta))
     }
 
