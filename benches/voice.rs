@@ -21,6 +21,12 @@
 //!   again) and a refit for β alone (moved by 15 % at the same f0), at 48, 96 and 192 kHz
 //!   internal.
 //!
+//! - `heat/{one_by_one,lanes}/4`: the heat model alone (contact step and μ(θ)) for four voices
+//!   at D, E, F♯ and G bowed at the paper's operating point, fed what their strings fed their
+//!   contacts: four single contacts in turn, as four voices run them, against one contact of
+//!   four lanes (`ThermalContact<4>`, the form a group of voices runs). The throughput is
+//!   counted in voice-samples, so both report the time per voice-sample.
+//!
 //! Run with `cargo bench --bench voice` (add `-- --quick` for a short run). Criterion prints the
 //! time per block and the throughput in elements per second; the time per voice-sample is
 //! `1e9 / thrpt` ns (the block time divided by 64).
@@ -40,6 +46,8 @@ const WARM_UP_S: f64 = 0.5;
 const GLIDE_LOW_HZ: f64 = 146.8;
 /// Duration of the glide up one octave, and of the way back (s).
 const GLIDE_HALF_PERIOD_S: f64 = 1.0;
+/// Samples of the heat model's inputs per voice in the `heat` benches (a tenth of a second).
+const HEAT_SAMPLES: usize = 4800;
 
 /// The paper's operating point: F = 0.3 N, v = 0.05 m/s, β = 0.1, f0 = 146.8 Hz.
 fn note() -> Controls {
@@ -221,11 +229,92 @@ fn design(c: &mut Criterion) {
     group.finish();
 }
 
+/// Four voices' contact inputs (heat W, sliding speed m/s, force N), lane by lane, for
+/// [`HEAT_SAMPLES`] samples of steady bowing at D, E, F♯ and G, and the coefficients they share.
+fn heat_inputs() -> (Vec<[[f64; 4]; 3]>, rosin::thermal::ThermalCoefficients) {
+    let config = VoiceConfig {
+        quality: Some(rosin::config::Quality::Draft),
+        ..VoiceConfig::default()
+    };
+    let mut inputs = vec![[[0.0; 4]; 3]; HEAT_SAMPLES];
+    let mut coeffs = None;
+    for (lane, f0_hz) in [146.83, 164.81, 185.0, 196.0].into_iter().enumerate() {
+        let mut voice = Voice::new(&config, HOST_RATE_HZ).expect("default config is valid");
+        assert_eq!(
+            voice.oversampling(),
+            1,
+            "the frames must be internal samples"
+        );
+        voice.set_controls(&Controls { f0_hz, ..note() });
+        let mut warm_up = vec![0.0f32; (WARM_UP_S * HOST_RATE_HZ) as usize];
+        voice.process(&mut warm_up);
+        let mut out = vec![0.0f32; HEAT_SAMPLES];
+        let mut frames = vec![rosin::Frame::default(); HEAT_SAMPLES];
+        voice.process_frames(&mut out, &mut frames);
+        for (input, f) in inputs.iter_mut().zip(&frames) {
+            input[0][lane] = (f.friction_force_n * f.v_rel_m_per_s).abs();
+            input[1][lane] = f.v_rel_m_per_s.abs();
+            input[2][lane] = f.bow_force_n;
+        }
+        coeffs = Some(voice.string().thermal_coefficients().clone());
+    }
+    (inputs, coeffs.expect("four voices"))
+}
+
+/// Four single contacts stepped in turn over the inputs, as four voices step them; returns
+/// the sum of their μ, so that nothing is optimised away. Compiled like the voice's loop.
+#[multiversion::multiversion(targets("x86_64+avx2+fma"))]
+fn heat_one_by_one(
+    contacts: &mut [rosin::thermal::ThermalContact; 4],
+    coeffs: &rosin::thermal::ThermalCoefficients,
+    inputs: &[[[f64; 4]; 3]],
+) -> f64 {
+    let mut sum = 0.0;
+    for (lane, contact) in contacts.iter_mut().enumerate() {
+        for [heat, sliding, force] in inputs {
+            contact.step(coeffs, heat[lane], sliding[lane], force[lane]);
+            sum += contact.mu(coeffs);
+        }
+    }
+    sum
+}
+
+/// One contact of four lanes stepped over the same inputs.
+#[multiversion::multiversion(targets("x86_64+avx2+fma"))]
+fn heat_lanes(
+    contact: &mut rosin::thermal::ThermalContact<4>,
+    coeffs: &rosin::thermal::ThermalCoefficients,
+    inputs: &[[[f64; 4]; 3]],
+) -> f64 {
+    let mut sum = 0.0;
+    for &[heat, sliding, force] in inputs {
+        contact.step_lanes(coeffs, heat, sliding, force);
+        sum += contact.mu_lanes(coeffs).iter().sum::<f64>();
+    }
+    sum
+}
+
+fn heat(c: &mut Criterion) {
+    use rosin::thermal::ThermalContact;
+    let (inputs, coeffs) = heat_inputs();
+    let mut group = c.benchmark_group("heat");
+    group.throughput(Throughput::Elements(4 * HEAT_SAMPLES as u64));
+    let mut single: [ThermalContact; 4] = std::array::from_fn(|_| ThermalContact::new(&coeffs));
+    group.bench_function(BenchmarkId::new("one_by_one", 4), |b| {
+        b.iter(|| black_box(heat_one_by_one(&mut single, &coeffs, black_box(&inputs))))
+    });
+    let mut lanes = ThermalContact::<4>::new_lanes(&coeffs);
+    group.bench_function(BenchmarkId::new("lanes", 4), |b| {
+        b.iter(|| black_box(heat_lanes(&mut lanes, &coeffs, black_box(&inputs))))
+    });
+    group.finish();
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default()
         .warm_up_time(Duration::from_secs(1))
         .measurement_time(Duration::from_secs(3));
-    targets = steady, glide, bowing, body, design
+    targets = steady, glide, bowing, body, design, heat
 }
 criterion_main!(benches);

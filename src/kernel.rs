@@ -97,25 +97,55 @@ impl ConductionKernel {
     }
 
     /// Per-step decay `E_j = E_j(0)·e^(−γh)` and input gain `b_j = (1 − E_j)/((ξ_j + γ)·h)` at
-    /// renewal rate `gamma` (1/s).
+    /// renewal rate `gamma` (1/s). One surface: [`ConductionKernel::coefficients_lanes`] with
+    /// one lane.
+    pub fn coefficients(&self, gamma: f64, decay: &mut [f64; MODES], gain: &mut [f64; MODES]) {
+        let (mut d, mut g) = ([[0.0; 1]; MODES], [[0.0; 1]; MODES]);
+        self.coefficients_lanes(&[gamma], &[self.renewal_decay(gamma)], &mut d, &mut g);
+        *decay = d.map(|[x]| x);
+        *gain = g.map(|[x]| x);
+    }
+
+    /// The decay `e^(−γh)` over one step of the renewal at rate `gamma` (1/s), which every
+    /// node's decay shares.
+    #[inline(always)]
+    pub fn renewal_decay(&self, gamma: f64) -> f64 {
+        (-gamma * self.h).exp()
+    }
+
+    /// [`ConductionKernel::coefficients`] for `N` surfaces at once, one renewal rate per lane:
+    /// `decay[j][l]` and `gain[j][l]` are node j's coefficients at `gamma[l]`, whose
+    /// [`ConductionKernel::renewal_decay`] is `renewal[l]` (the caller keeps those, so that a
+    /// lane whose rate has not moved takes no exponential).
     ///
     /// The heat model asks for these on every sample while the bow slips. Always inlined, with
-    /// no branch in the loop, so that the voice's AVX2 build runs the eleven divisions as vectors
+    /// no branch in the loop, so that the voice's AVX2 build runs the divisions as vectors
     /// (about 40 fewer instructions per sample, of 990, for a voice that only slips; the same
-    /// bits).
+    /// bits). At γ = 0 the general formula gives the stationary coefficients bit for bit
+    /// (`e^(−0) = 1`), so lanes at rest need no case of their own; only when every lane is at
+    /// rest are the stationary ones copied.
     #[inline(always)]
-    pub fn coefficients(&self, gamma: f64, decay: &mut [f64; MODES], gain: &mut [f64; MODES]) {
-        if gamma == 0.0 {
-            *decay = self.decay0;
-            *gain = self.gain0;
+    pub fn coefficients_lanes<const N: usize>(
+        &self,
+        gamma: &[f64; N],
+        renewal: &[f64; N],
+        decay: &mut [[f64; N]; MODES],
+        gain: &mut [[f64; N]; MODES],
+    ) {
+        if gamma.iter().all(|&g| g == 0.0) {
+            for j in 0..MODES {
+                decay[j] = [self.decay0[j]; N];
+                gain[j] = [self.gain0[j]; N];
+            }
             return;
         }
-        let eg = (-gamma * self.h).exp();
         for j in 0..MODES {
-            let rate_h = (self.xi[j] + gamma) * self.h;
-            let e = self.decay0[j] * eg;
-            decay[j] = e;
-            gain[j] = (1.0 - e) / rate_h;
+            for l in 0..N {
+                let rate_h = (self.xi[j] + gamma[l]) * self.h;
+                let e = self.decay0[j] * renewal[l];
+                decay[j][l] = e;
+                gain[j][l] = (1.0 - e) / rate_h;
+            }
         }
     }
 
@@ -124,7 +154,13 @@ impl ConductionKernel {
     /// of [`disc_weight_factor_exact`]. Returns the instantaneous gain `Σ w_j m̄_j b_j + c_inst`
     /// (γ = 0). The flux per unit effusivity is then `Σ weights_j·s_j + gain·x[n] + g∞·θ[n]`
     /// with the steady term `g∞ = (3π/8)·sqrt(D)/a` ([`DISC_STEADY_FACTOR`]). No allocation.
-    #[inline]
+    ///
+    /// Never inlined: the heat model calls it only once the bow force has moved enough, and
+    /// inlined into a loop that steps contacts one after the other, the compiler was seen to
+    /// take its logarithm on every sample, ahead of the test that skips it (45 instructions a
+    /// sample, in the `heat` bench's first form); out of line it costs a voice bowed with a
+    /// moving force 8 instructions a sample of 1044.
+    #[inline(never)]
     pub fn disc_weights(&self, a2_over_d: f64, weights: &mut [f64; MODES]) -> f64 {
         let mut gain = self.c_inst;
         // This runs on every sample while the bow force moves; one logarithm serves all nodes.
@@ -188,75 +224,146 @@ pub fn history_weights(weights: &[f64; MODES], decay: &[f64; MODES]) -> [f64; MO
     std::array::from_fn(|j| weights[j] * decay[j])
 }
 
-/// The node states of one surface.
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct ModeBank {
-    s: [f64; MODES],
+/// [`history_weights`] for `N` surfaces that share their node weights, each with its own
+/// decays.
+#[inline(always)]
+pub fn history_weights_lanes<const N: usize>(
+    weights: &[f64; MODES],
+    decay: &[[f64; N]; MODES],
+) -> [[f64; N]; MODES] {
+    let mut h = [[0.0; N]; MODES];
+    for j in 0..MODES {
+        for l in 0..N {
+            h[j][l] = weights[j] * decay[j][l];
+        }
+    }
+    h
 }
 
-impl ModeBank {
+/// The node states of `N` surfaces (lanes) side by side, node by node: `s[j][l]` is node j of
+/// surface l. The scalar methods are for one surface (`N = 1`), the `_lanes` ones for any
+/// number; they are one computation, lane by lane in the same order, so each lane of a bank
+/// computes the bits one surface alone would.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModeBank<const N: usize = 1> {
+    s: [[f64; N]; MODES],
+}
+
+impl<const N: usize> Default for ModeBank<N> {
+    fn default() -> Self {
+        Self {
+            s: [[0.0; N]; MODES],
+        }
+    }
+}
+
+impl ModeBank<1> {
     /// History part of the flux (per unit effusivity) before this step's input:
     /// `Σ w_j·E_j·s_j[n−1]`.
-    #[inline(always)]
     pub fn history(&self, k: &ConductionKernel, decay: &[f64; MODES]) -> f64 {
         self.history_weighted(&k.w, decay)
     }
 
     /// History part of the flux with explicit node weights (the disc kernel):
     /// `Σ weights_j·E_j·s_j[n−1]`.
-    #[inline(always)]
     pub fn history_weighted(&self, weights: &[f64; MODES], decay: &[f64; MODES]) -> f64 {
         self.history_of(&history_weights(weights, decay))
     }
 
     /// History part of the flux for history weights `h_j = weights_j·E_j` formed beforehand
     /// ([`history_weights`]): `Σ h_j·s_j[n−1]`, the same bits as
-    /// [`ModeBank::history_weighted`]. The heat model keeps the products while the weights
-    /// and decays hold still (the decays move only while the bow slips, the disc weights only
-    /// with the bow force), which saves eleven multiplications per side and sample.
-    #[inline(always)]
+    /// [`ModeBank::history_weighted`].
     pub fn history_of(&self, h: &[f64; MODES]) -> f64 {
-        // Four partial sums: this sum is on the heat model's path from one sample to the next
-        // (θ[n−1] → states → history → θ[n]), where one running sum would chain eleven
-        // additions.
-        let mut acc = [0.0; 4];
-        for j in 0..MODES {
-            acc[j % 4] += h[j] * self.s[j];
-        }
-        (acc[0] + acc[1]) + (acc[2] + acc[3])
+        let [x] = self.history_of_lanes(&h.map(|x| [x]));
+        x
     }
 
     /// Instantaneous gain G = Σ w_j·b_j + c_inst: flux per unit of this step's input x\[n\].
-    #[inline(always)]
     pub fn gain(k: &ConductionKernel, gain: &[f64; MODES]) -> f64 {
-        let mut acc = k.c_inst;
+        let [g] = Self::gain_lanes(k, &gain.map(|x| [x]));
+        g
+    }
+
+    /// Commits this step's input `x` (K).
+    pub fn commit(&mut self, decay: &[f64; MODES], gain: &[f64; MODES], x: f64) {
+        self.commit_shared(decay, gain, [x]);
+    }
+}
+
+impl<const N: usize> ModeBank<N> {
+    /// [`ModeBank::history_of`] lane by lane: `Σ h_j·s_j[n−1]` for each lane's history weights.
+    /// The heat model keeps the products while the weights and decays hold still (the decays
+    /// move only while the bow slips, the disc weights only with the bow force), which saves
+    /// eleven multiplications per side and sample.
+    #[inline(always)]
+    pub fn history_of_lanes(&self, h: &[[f64; N]; MODES]) -> [f64; N] {
+        // Four partial sums: this sum is on the heat model's path from one sample to the next
+        // (θ[n−1] → states → history → θ[n]), where one running sum would chain eleven
+        // additions.
+        let mut acc = [[0.0; N]; 4];
         for j in 0..MODES {
-            acc += k.w[j] * gain[j];
+            for l in 0..N {
+                acc[j % 4][l] += h[j][l] * self.s[j][l];
+            }
+        }
+        let mut sum = [0.0; N];
+        for l in 0..N {
+            sum[l] = (acc[0][l] + acc[1][l]) + (acc[2][l] + acc[3][l]);
+        }
+        sum
+    }
+
+    /// [`ModeBank::gain`] lane by lane, for each lane's input gains.
+    #[inline(always)]
+    pub fn gain_lanes(k: &ConductionKernel, gain: &[[f64; N]; MODES]) -> [f64; N] {
+        let mut acc = [k.c_inst; N];
+        for j in 0..MODES {
+            for l in 0..N {
+                acc[l] += k.w[j] * gain[j][l];
+            }
         }
         acc
     }
 
-    /// Commits this step's input `x` (K).
+    /// Commits each lane's input `x[l]` (K) with each lane's coefficients.
     #[inline(always)]
-    pub fn commit(&mut self, decay: &[f64; MODES], gain: &[f64; MODES], x: f64) {
+    pub fn commit_lanes(
+        &mut self,
+        decay: &[[f64; N]; MODES],
+        gain: &[[f64; N]; MODES],
+        x: [f64; N],
+    ) {
         for j in 0..MODES {
-            self.s[j] = decay[j] * self.s[j] + gain[j] * x;
+            for l in 0..N {
+                self.s[j][l] = decay[j][l] * self.s[j][l] + gain[j][l] * x[l];
+            }
+        }
+    }
+
+    /// Commits each lane's input `x[l]` (K) with coefficients all lanes share (the stationary
+    /// side's).
+    #[inline(always)]
+    pub fn commit_shared(&mut self, decay: &[f64; MODES], gain: &[f64; MODES], x: [f64; N]) {
+        for j in 0..MODES {
+            for l in 0..N {
+                self.s[j][l] = decay[j] * self.s[j][l] + gain[j] * x[l];
+            }
         }
     }
 
     /// Flushes tiny states to zero (call at least every 64 samples).
     pub fn flush_states(&mut self) {
-        self.s = self.s.map(crate::flush);
+        self.s = self.s.map(|node| node.map(crate::flush));
     }
 
     /// Clears the memory.
     pub fn reset(&mut self) {
-        self.s = [0.0; MODES];
+        *self = Self::default();
     }
 
     /// Whether every state is finite.
     pub fn is_finite(&self) -> bool {
-        self.s.iter().all(|x| x.is_finite())
+        self.s.iter().flatten().all(|x| x.is_finite())
     }
 }
 

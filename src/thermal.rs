@@ -27,7 +27,9 @@ use crate::calibration::{ThermalCalibration, RENEWAL_FACTOR};
 use crate::config::{ContactConfig, StringConduction};
 use crate::error::ConfigError;
 use crate::friction_curve::FrictionCurve;
-use crate::kernel::{history_weights, ConductionKernel, ModeBank, DISC_STEADY_FACTOR, MODES};
+use crate::kernel::{
+    history_weights, history_weights_lanes, ConductionKernel, ModeBank, DISC_STEADY_FACTOR, MODES,
+};
 use std::f64::consts::PI;
 use std::sync::Arc;
 
@@ -95,103 +97,53 @@ impl ThermalCoefficients {
     }
 }
 
-/// The state of the thermal contact: temperature and conduction memories.
+/// The state of the thermal contact, temperature and conduction memories, for `N` contacts
+/// side by side (lanes) that share their [`ThermalCoefficients`]: `N = 1` is one bowed string's
+/// contact (the scalar methods), more are a group of voices on one string (the `_lanes`
+/// methods). It is one computation either way: each lane runs the operations one contact alone
+/// would, in the same order, so it computes the same bits (`tests/lanes.rs`).
 #[derive(Debug, Clone, PartialEq)]
-pub struct ThermalContact {
-    theta_k: f64,
-    string_side: ModeBank,
-    bow_side: ModeBank,
-    decay: [f64; MODES],
-    gain: [f64; MODES],
+pub struct ThermalContact<const N: usize = 1> {
+    theta_k: [f64; N],
+    string_side: ModeBank<N>,
+    bow_side: ModeBank<N>,
+    decay: [[f64; N]; MODES],
+    gain: [[f64; N]; MODES],
     /// The bow side's history weights for `decay` ([`history_weights`]).
-    bow_history: [f64; MODES],
-    last_gamma: f64,
-    bow_gain: f64,
-    force_cache_n: f64,
-    inv_area: f64,
-    inv_radius: f64,
-    radius: f64,
+    bow_history: [[f64; N]; MODES],
+    last_gamma: [f64; N],
+    /// `e^(−γh)` at `last_gamma` ([`ConductionKernel::renewal_decay`]).
+    renewal: [f64; N],
+    bow_gain: [f64; N],
+    force_cache_n: [f64; N],
+    inv_area: [f64; N],
+    inv_radius: [f64; N],
+    radius: [f64; N],
     /// The string side's history weights: its node weights times the stationary decays.
-    string_history: [f64; MODES],
+    string_history: [[f64; N]; MODES],
     /// The a²/D the disc weights were computed for (0: not yet).
-    weights_a2_over_d: f64,
-    string_gain: f64,
-    string_steady: f64,
+    weights_a2_over_d: [f64; N],
+    string_gain: [f64; N],
+    string_steady: [f64; N],
 }
 
-impl ThermalContact {
+impl ThermalContact<1> {
     /// A cold contact.
     pub fn new(coeffs: &ThermalCoefficients) -> Self {
-        let (d, g) = coeffs.kernel.stationary();
-        let mut c = Self {
-            theta_k: 0.0,
-            string_side: ModeBank::default(),
-            bow_side: ModeBank::default(),
-            decay: *d,
-            gain: *g,
-            bow_history: history_weights(coeffs.kernel.weights(), d),
-            last_gamma: 0.0,
-            bow_gain: ModeBank::gain(&coeffs.kernel, g),
-            force_cache_n: f64::NAN,
-            inv_area: 0.0,
-            inv_radius: 0.0,
-            radius: 0.0,
-            string_history: [0.0; MODES],
-            weights_a2_over_d: 0.0,
-            string_gain: 0.0,
-            string_steady: 0.0,
-        };
-        c.set_force(coeffs, 1.0);
-        c
-    }
-
-    /// Back to ambient with no memory.
-    pub fn reset(&mut self, coeffs: &ThermalCoefficients) {
-        *self = Self::new(coeffs);
+        Self::new_lanes(coeffs)
     }
 
     /// Contact temperature rise above ambient (K), ≥ 0.
     #[inline]
     pub fn temperature_rise_k(&self) -> f64 {
-        self.theta_k
+        self.theta_k[0]
     }
 
     /// Friction coefficient at the current temperature, `mu_scale·μ_rig(θ)`.
     #[inline]
     pub fn mu(&self, coeffs: &ThermalCoefficients) -> f64 {
-        coeffs.mu_scale * coeffs.calibration.mu(self.theta_k)
-    }
-
-    #[inline(always)]
-    fn set_force(&mut self, coeffs: &ThermalCoefficients, force_n: f64) {
-        if force_n != self.force_cache_n {
-            let f = force_n.max(MIN_CONTACT_FORCE_N);
-            self.force_cache_n = force_n;
-            self.inv_area = 1.0 / (PI * coeffs.radius_at_1n * coeffs.radius_at_1n * f);
-            self.radius = coeffs.radius_at_1n * f.sqrt();
-            self.inv_radius = 1.0 / self.radius;
-            // String side per unit effusivity: node weights and instantaneous gain; and the
-            // steady spreading conductance (W/(m²·K)) of a disc of this radius.
-            let k = &coeffs.kernel;
-            match coeffs.string_conduction {
-                StringConduction::Disc => {
-                    let a2_over_d = self.radius * self.radius / coeffs.d_string;
-                    let moved = a2_over_d / self.weights_a2_over_d - 1.0;
-                    if !(moved.abs() <= DISC_WEIGHT_TOLERANCE) {
-                        let mut weights = [0.0; MODES];
-                        self.string_gain = k.disc_weights(a2_over_d, &mut weights);
-                        self.string_history = history_weights(&weights, k.stationary().0);
-                        self.weights_a2_over_d = a2_over_d;
-                    }
-                    self.string_steady = DISC_STEADY_FACTOR * coeffs.k_string * self.inv_radius;
-                }
-                StringConduction::OneDimensional => {
-                    self.string_history = history_weights(k.weights(), k.stationary().0);
-                    self.string_gain = ModeBank::gain(k, k.stationary().1);
-                    self.string_steady = 0.0;
-                }
-            }
-        }
+        let [mu] = self.mu_lanes(coeffs);
+        mu
     }
 
     /// Advances one step with frictional heat `heat_w` (W), sliding speed `sliding_m_per_s`
@@ -205,54 +157,187 @@ impl ThermalContact {
         sliding_m_per_s: f64,
         force_n: f64,
     ) -> f64 {
+        let [theta] = self.step_lanes(coeffs, [heat_w], [sliding_m_per_s], [force_n]);
+        theta
+    }
+}
+
+impl<const N: usize> ThermalContact<N> {
+    /// `N` cold contacts.
+    pub fn new_lanes(coeffs: &ThermalCoefficients) -> Self {
         let k = &coeffs.kernel;
-        let (u, flux_in) = if force_n > 0.0 {
-            self.set_force(coeffs, force_n);
-            (sliding_m_per_s, heat_w * self.inv_area)
-        } else {
-            (0.0, 0.0)
+        let (d, g) = k.stationary();
+        let decay = d.map(|x| [x; N]);
+        let gain = g.map(|x| [x; N]);
+        let mut c = Self {
+            theta_k: [0.0; N],
+            string_side: ModeBank::default(),
+            bow_side: ModeBank::default(),
+            decay,
+            gain,
+            bow_history: history_weights_lanes(k.weights(), &decay),
+            last_gamma: [0.0; N],
+            renewal: [1.0; N],
+            bow_gain: ModeBank::gain_lanes(k, &gain),
+            force_cache_n: [f64::NAN; N],
+            inv_area: [0.0; N],
+            inv_radius: [0.0; N],
+            radius: [0.0; N],
+            string_history: [[0.0; N]; MODES],
+            weights_a2_over_d: [0.0; N],
+            string_gain: [0.0; N],
+            string_steady: [0.0; N],
         };
-        let gamma = RENEWAL_FACTOR * u * self.inv_radius;
+        for lane in 0..N {
+            c.set_force(coeffs, lane, 1.0);
+        }
+        c
+    }
+
+    /// Back to ambient with no memory.
+    pub fn reset(&mut self, coeffs: &ThermalCoefficients) {
+        *self = Self::new_lanes(coeffs);
+    }
+
+    /// Each lane's contact temperature rise above ambient (K), ≥ 0.
+    #[inline]
+    pub fn temperature_rise_lanes(&self) -> [f64; N] {
+        self.theta_k
+    }
+
+    /// Each lane's friction coefficient at its temperature, `mu_scale·μ_rig(θ)`.
+    #[inline]
+    pub fn mu_lanes(&self, coeffs: &ThermalCoefficients) -> [f64; N] {
+        let mut mu = [0.0; N];
+        for l in 0..N {
+            mu[l] = coeffs.mu_scale * coeffs.calibration.mu(self.theta_k[l]);
+        }
+        mu
+    }
+
+    /// Lane `lane`'s geometry for bow force `force_n` (N): area, radius and the string side's
+    /// disc weights, each computed again only when the force has moved.
+    #[inline(always)]
+    fn set_force(&mut self, coeffs: &ThermalCoefficients, lane: usize, force_n: f64) {
+        if force_n != self.force_cache_n[lane] {
+            let f = force_n.max(MIN_CONTACT_FORCE_N);
+            self.force_cache_n[lane] = force_n;
+            self.inv_area[lane] = 1.0 / (PI * coeffs.radius_at_1n * coeffs.radius_at_1n * f);
+            let radius = coeffs.radius_at_1n * f.sqrt();
+            self.radius[lane] = radius;
+            self.inv_radius[lane] = 1.0 / radius;
+            // String side per unit effusivity: node weights and instantaneous gain; and the
+            // steady spreading conductance (W/(m²·K)) of a disc of this radius.
+            let k = &coeffs.kernel;
+            let (d0, g0) = k.stationary();
+            match coeffs.string_conduction {
+                StringConduction::Disc => {
+                    let a2_over_d = radius * radius / coeffs.d_string;
+                    let moved = a2_over_d / self.weights_a2_over_d[lane] - 1.0;
+                    if !(moved.abs() <= DISC_WEIGHT_TOLERANCE) {
+                        let mut weights = [0.0; MODES];
+                        self.string_gain[lane] = k.disc_weights(a2_over_d, &mut weights);
+                        let history = history_weights(&weights, d0);
+                        for j in 0..MODES {
+                            self.string_history[j][lane] = history[j];
+                        }
+                        self.weights_a2_over_d[lane] = a2_over_d;
+                    }
+                    self.string_steady[lane] =
+                        DISC_STEADY_FACTOR * coeffs.k_string * self.inv_radius[lane];
+                }
+                StringConduction::OneDimensional => {
+                    let history = history_weights(k.weights(), d0);
+                    for j in 0..MODES {
+                        self.string_history[j][lane] = history[j];
+                    }
+                    self.string_gain[lane] = ModeBank::gain(k, g0);
+                    self.string_steady[lane] = 0.0;
+                }
+            }
+        }
+    }
+
+    /// [`ThermalContact::step`] for every lane: lane `l` advances with heat `heat_w[l]` (W),
+    /// sliding speed `sliding_m_per_s[l]` (m/s, ≥ 0) and bow force `force_n[l]` (N). Returns
+    /// each lane's new θ (K).
+    #[inline(always)]
+    pub fn step_lanes(
+        &mut self,
+        coeffs: &ThermalCoefficients,
+        heat_w: [f64; N],
+        sliding_m_per_s: [f64; N],
+        force_n: [f64; N],
+    ) -> [f64; N] {
+        let k = &coeffs.kernel;
+        let mut u = [0.0; N];
+        let mut flux_in = [0.0; N];
+        for l in 0..N {
+            if force_n[l] > 0.0 {
+                self.set_force(coeffs, l, force_n[l]);
+                u[l] = sliding_m_per_s[l];
+                flux_in[l] = heat_w[l] * self.inv_area[l];
+            }
+        }
+        let mut gamma = [0.0; N];
+        for l in 0..N {
+            gamma[l] = RENEWAL_FACTOR * u[l] * self.inv_radius[l];
+        }
         if gamma != self.last_gamma {
-            k.coefficients(gamma, &mut self.decay, &mut self.gain);
-            self.bow_gain = ModeBank::gain(k, &self.gain);
-            self.bow_history = history_weights(k.weights(), &self.decay);
+            for l in 0..N {
+                if gamma[l] != self.last_gamma[l] {
+                    self.renewal[l] = k.renewal_decay(gamma[l]);
+                }
+            }
+            k.coefficients_lanes(&gamma, &self.renewal, &mut self.decay, &mut self.gain);
+            self.bow_gain = ModeBank::gain_lanes(k, &self.gain);
+            self.bow_history = history_weights_lanes(k.weights(), &self.decay);
             self.last_gamma = gamma;
         }
         let (d0, g0) = k.stationary();
         let h = k.step_s();
         let prev = self.theta_k;
-        let string_hist = self.string_side.history_of(&self.string_history);
-        let string_gain = self.string_gain;
-        let bow_hist = self.bow_side.history_of(&self.bow_history);
-        // Convection per unit area: ρcδ·u·a/A.
-        let convection = coeffs.layer_capacity * u * self.radius * self.inv_area;
-        let renew = 1.0 + h * gamma;
-        let numerator = flux_in + coeffs.storage * prev
-            - coeffs.e_string * (string_hist - string_gain * prev)
-            - coeffs.e_bow * (bow_hist - self.bow_gain * prev);
-        let denominator = coeffs.storage
-            + convection
-            + coeffs.e_string * string_gain
-            + self.string_steady
-            + coeffs.e_bow * self.bow_gain * renew;
-        let theta = (numerator / denominator).max(0.0);
-        self.string_side.commit(d0, g0, theta - prev);
+        let string_hist = self.string_side.history_of_lanes(&self.string_history);
+        let bow_hist = self.bow_side.history_of_lanes(&self.bow_history);
+        let mut theta = [0.0; N];
+        let mut renew = [0.0; N];
+        let mut string_input = [0.0; N];
+        let mut bow_input = [0.0; N];
+        for l in 0..N {
+            let string_gain = self.string_gain[l];
+            // Convection per unit area: ρcδ·u·a/A.
+            let convection = coeffs.layer_capacity * u[l] * self.radius[l] * self.inv_area[l];
+            renew[l] = 1.0 + h * gamma[l];
+            let numerator = flux_in[l] + coeffs.storage * prev[l]
+                - coeffs.e_string * (string_hist[l] - string_gain * prev[l])
+                - coeffs.e_bow * (bow_hist[l] - self.bow_gain[l] * prev[l]);
+            let denominator = coeffs.storage
+                + convection
+                + coeffs.e_string * string_gain
+                + self.string_steady[l]
+                + coeffs.e_bow * self.bow_gain[l] * renew[l];
+            theta[l] = (numerator / denominator).max(0.0);
+            string_input[l] = theta[l] - prev[l];
+            bow_input[l] = renew[l] * theta[l] - prev[l];
+        }
+        self.string_side.commit_shared(d0, g0, string_input);
         let (decay, gain) = (self.decay, self.gain);
-        self.bow_side.commit(&decay, &gain, renew * theta - prev);
+        self.bow_side.commit_lanes(&decay, &gain, bow_input);
         self.theta_k = theta;
         self.theta_k
     }
 
     /// Flushes tiny states to zero (call at least every 64 samples).
     pub fn flush_states(&mut self) {
-        self.theta_k = crate::flush(self.theta_k);
+        self.theta_k = self.theta_k.map(crate::flush);
         self.string_side.flush_states();
         self.bow_side.flush_states();
     }
 
     /// Whether all state is finite.
     pub fn is_finite(&self) -> bool {
-        self.theta_k.is_finite() && self.string_side.is_finite() && self.bow_side.is_finite()
+        self.theta_k.iter().all(|t| t.is_finite())
+            && self.string_side.is_finite()
+            && self.bow_side.is_finite()
     }
 }
