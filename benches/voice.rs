@@ -21,11 +21,12 @@
 //!   again) and a refit for β alone (moved by 15 % at the same f0), at 48, 96 and 192 kHz
 //!   internal.
 //!
-//! - `heat/{one_by_one,lanes}/4`: the heat model alone (contact step and μ(θ)) for four voices
-//!   at D, E, F♯ and G bowed at the paper's operating point, fed what their strings fed their
-//!   contacts: four single contacts in turn, as four voices run them, against one contact of
-//!   four lanes (`ThermalContact<4>`, the form a group of voices runs). The throughput is
-//!   counted in voice-samples, so both report the time per voice-sample.
+//! - `heat/{one_by_one,lanes_4,lanes_8}`: the heat model alone (contact step and μ(θ)) for eight
+//!   voices on a D-major octave bowed at the paper's operating point, fed what their strings fed
+//!   their contacts: eight single contacts in turn, as eight voices run them, against two
+//!   contacts of four lanes and one of eight (`ThermalContact<N>`, the form a group of voices
+//!   runs). The throughput is counted in voice-samples, so each reports the time per
+//!   voice-sample.
 //!
 //! Run with `cargo bench --bench voice` (add `-- --quick` for a short run). Criterion prints the
 //! time per block and the throughput in elements per second; the time per voice-sample is
@@ -229,16 +230,25 @@ fn design(c: &mut Criterion) {
     group.finish();
 }
 
-/// Four voices' contact inputs (heat W, sliding speed m/s, force N), lane by lane, for
-/// [`HEAT_SAMPLES`] samples of steady bowing at D, E, F♯ and G, and the coefficients they share.
-fn heat_inputs() -> (Vec<[[f64; 4]; 3]>, rosin::thermal::ThermalCoefficients) {
+/// Voices in the `heat` benches: D major from the cello D, one octave (Hz).
+const HEAT_PITCHES_HZ: [f64; 8] = [
+    146.83, 164.81, 185.00, 196.00, 220.00, 246.94, 277.18, 293.66,
+];
+
+/// What the `heat` benches feed the contacts, sample by sample: heat (W), sliding speed (m/s)
+/// and force (N), each as one value per voice.
+type HeatInputs = Vec<[[f64; 8]; 3]>;
+
+/// Eight voices' contact inputs for [`HEAT_SAMPLES`] samples of steady bowing at
+/// [`HEAT_PITCHES_HZ`], and the coefficients they share.
+fn heat_inputs() -> (HeatInputs, rosin::thermal::ThermalCoefficients) {
     let config = VoiceConfig {
         quality: Some(rosin::config::Quality::Draft),
         ..VoiceConfig::default()
     };
-    let mut inputs = vec![[[0.0; 4]; 3]; HEAT_SAMPLES];
+    let mut inputs = vec![[[0.0; 8]; 3]; HEAT_SAMPLES];
     let mut coeffs = None;
-    for (lane, f0_hz) in [146.83, 164.81, 185.0, 196.0].into_iter().enumerate() {
+    for (lane, f0_hz) in HEAT_PITCHES_HZ.into_iter().enumerate() {
         let mut voice = Voice::new(&config, HOST_RATE_HZ).expect("default config is valid");
         assert_eq!(
             voice.oversampling(),
@@ -258,16 +268,16 @@ fn heat_inputs() -> (Vec<[[f64; 4]; 3]>, rosin::thermal::ThermalCoefficients) {
         }
         coeffs = Some(voice.string().thermal_coefficients().clone());
     }
-    (inputs, coeffs.expect("four voices"))
+    (inputs, coeffs.expect("eight voices"))
 }
 
-/// Four single contacts stepped in turn over the inputs, as four voices step them; returns
+/// Eight single contacts stepped in turn over the inputs, as eight voices step them; returns
 /// the sum of their μ, so that nothing is optimised away. Compiled like the voice's loop.
 #[multiversion::multiversion(targets("x86_64+avx2+fma"))]
 fn heat_one_by_one(
-    contacts: &mut [rosin::thermal::ThermalContact; 4],
+    contacts: &mut [rosin::thermal::ThermalContact; 8],
     coeffs: &rosin::thermal::ThermalCoefficients,
-    inputs: &[[[f64; 4]; 3]],
+    inputs: &[[[f64; 8]; 3]],
 ) -> f64 {
     let mut sum = 0.0;
     for (lane, contact) in contacts.iter_mut().enumerate() {
@@ -279,12 +289,30 @@ fn heat_one_by_one(
     sum
 }
 
-/// One contact of four lanes stepped over the same inputs.
+/// Two contacts of four lanes, the voices 0–3 and 4–7, stepped over the same inputs.
 #[multiversion::multiversion(targets("x86_64+avx2+fma"))]
-fn heat_lanes(
-    contact: &mut rosin::thermal::ThermalContact<4>,
+fn heat_lanes_4(
+    groups: &mut [rosin::thermal::ThermalContact<4>; 2],
     coeffs: &rosin::thermal::ThermalCoefficients,
-    inputs: &[[[f64; 4]; 3]],
+    inputs: &[[[f64; 8]; 3]],
+) -> f64 {
+    let mut sum = 0.0;
+    for (g, contact) in groups.iter_mut().enumerate() {
+        for [heat, sliding, force] in inputs {
+            let of = |x: &[f64; 8]| -> [f64; 4] { std::array::from_fn(|l| x[4 * g + l]) };
+            contact.step_lanes(coeffs, of(heat), of(sliding), of(force));
+            sum += contact.mu_lanes(coeffs).iter().sum::<f64>();
+        }
+    }
+    sum
+}
+
+/// One contact of eight lanes stepped over the same inputs.
+#[multiversion::multiversion(targets("x86_64+avx2+fma"))]
+fn heat_lanes_8(
+    contact: &mut rosin::thermal::ThermalContact<8>,
+    coeffs: &rosin::thermal::ThermalCoefficients,
+    inputs: &[[[f64; 8]; 3]],
 ) -> f64 {
     let mut sum = 0.0;
     for &[heat, sliding, force] in inputs {
@@ -298,14 +326,18 @@ fn heat(c: &mut Criterion) {
     use rosin::thermal::ThermalContact;
     let (inputs, coeffs) = heat_inputs();
     let mut group = c.benchmark_group("heat");
-    group.throughput(Throughput::Elements(4 * HEAT_SAMPLES as u64));
-    let mut single: [ThermalContact; 4] = std::array::from_fn(|_| ThermalContact::new(&coeffs));
-    group.bench_function(BenchmarkId::new("one_by_one", 4), |b| {
+    group.throughput(Throughput::Elements(8 * HEAT_SAMPLES as u64));
+    let mut single: [ThermalContact; 8] = std::array::from_fn(|_| ThermalContact::new(&coeffs));
+    group.bench_function("one_by_one", |b| {
         b.iter(|| black_box(heat_one_by_one(&mut single, &coeffs, black_box(&inputs))))
     });
-    let mut lanes = ThermalContact::<4>::new_lanes(&coeffs);
-    group.bench_function(BenchmarkId::new("lanes", 4), |b| {
-        b.iter(|| black_box(heat_lanes(&mut lanes, &coeffs, black_box(&inputs))))
+    let mut fours = [(); 2].map(|_| ThermalContact::<4>::new_lanes(&coeffs));
+    group.bench_function("lanes_4", |b| {
+        b.iter(|| black_box(heat_lanes_4(&mut fours, &coeffs, black_box(&inputs))))
+    });
+    let mut eight = ThermalContact::<8>::new_lanes(&coeffs);
+    group.bench_function("lanes_8", |b| {
+        b.iter(|| black_box(heat_lanes_8(&mut eight, &coeffs, black_box(&inputs))))
     });
     group.finish();
 }
