@@ -70,6 +70,10 @@ impl DelayLine {
     pub fn new(max_delay_samples: f64) -> Self {
         let len =
             (max_delay_samples.max(MIN_DELAY_SAMPLES).ceil() as usize + 4).next_power_of_two();
+        assert!(
+            len <= 1 << 31,
+            "a delay line of {max_delay_samples} samples is beyond any string's"
+        );
         Self {
             buf: vec![0.0; len + MIRROR],
             mask: len - 1,
@@ -140,8 +144,10 @@ impl DelayLine {
     /// Reads through a precomputed interpolator.
     #[inline(always)]
     pub fn read_tap(&self, tap: &Tap) -> f64 {
-        // The oldest of the four taps; the other three follow it in memory (the mirror).
-        let oldest = self.write.wrapping_sub(tap.newest + 3) & self.mask;
+        // The oldest of the four taps; the other three follow it in memory (the mirror). Through
+        // u32 (a ring is far shorter than 2³² samples), so that the compiler knows `oldest + 4`
+        // cannot overflow and checks only the slice's end: two instructions fewer a read.
+        let oldest = (self.write.wrapping_sub(tap.newest + 3) & self.mask) as u32 as usize;
         let x = &self.buf[oldest..oldest + 4];
         let x = |age: usize| x[3 - age] as f64;
         tap.h[0] * x(0) + tap.h[1] * x(1) + tap.h[2] * x(2) + tap.h[3] * x(3)
