@@ -121,9 +121,8 @@ impl ConductionKernel {
     /// The heat model asks for these on every sample while the bow slips. Always inlined, with
     /// no branch in the loop, so that the voice's AVX2 build runs the divisions as vectors
     /// (about 40 fewer instructions per sample, of 990, for a voice that only slips; the same
-    /// bits). At γ = 0 the general formula gives the stationary coefficients bit for bit
-    /// (`e^(−0) = 1`), so lanes at rest need no case of their own; only when every lane is at
-    /// rest are the stationary ones copied.
+    /// bits). At γ = 0 the formula gives the stationary coefficients bit for bit (`e^(−0) = 1`),
+    /// so lanes at rest need no case of their own.
     #[inline(always)]
     pub fn coefficients_lanes<const N: usize>(
         &self,
@@ -132,13 +131,6 @@ impl ConductionKernel {
         decay: &mut [[f64; N]; MODES],
         gain: &mut [[f64; N]; MODES],
     ) {
-        if gamma.iter().all(|&g| g == 0.0) {
-            for j in 0..MODES {
-                decay[j] = [self.decay0[j]; N];
-                gain[j] = [self.gain0[j]; N];
-            }
-            return;
-        }
         for j in 0..MODES {
             for l in 0..N {
                 let rate_h = (self.xi[j] + gamma[l]) * self.h;
