@@ -102,6 +102,11 @@ impl Decimator {
     pub fn push(&mut self, x: f64) {
         let len = self.taps.len();
         let x = crate::flush(x) as f32;
+        if self.factor == 1 {
+            // The pass-through keeps only the newest sample, which is all its output reads.
+            self.history[0] = x;
+            return;
+        }
         // Each sample is stored twice so the newest `len` samples are always contiguous.
         self.history[self.pos] = x;
         self.history[self.pos + len] = x;
@@ -115,6 +120,9 @@ impl Decimator {
     /// (`crate::voice`) runs it eight lanes wide.
     #[inline(always)]
     pub fn output(&self) -> f64 {
+        if self.factor == 1 {
+            return self.history[0] as f64;
+        }
         let len = self.taps.len();
         let window = &self.history[self.pos..self.pos + len];
         // Taps are symmetric, so oldest-first order needs no reversal.

@@ -311,14 +311,43 @@ impl BowedString {
     /// Advances one internal sample and reports it.
     #[inline(always)]
     pub fn tick(&mut self) -> Frame {
-        self.flush_countdown -= 1;
-        if self.flush_countdown == 0 {
-            self.flush_countdown = FLUSH_INTERVAL;
-            self.waveguide.flush_states();
-            self.thermal.flush_states();
-        }
-        let force = self.force.advance();
-        let v_bow = self.velocity.advance();
+        self.tick_as::<false>()
+    }
+
+    /// Whether the string is at rest in every control: no ramp moving, the filters and delays
+    /// designed for the controls in force, no pluck under way, no finger on the string and no
+    /// impulse waiting. Nothing but [`BowedString::set_controls`] and the other setters changes
+    /// that, so a string at rest before a block stays at rest through it
+    /// ([`BowedString::tick_at_rest`]).
+    #[inline]
+    pub fn is_at_rest(&self) -> bool {
+        !(self.force.is_moving()
+            || self.velocity.is_moving()
+            || self.beta.is_moving()
+            || self.f0.is_moving()
+            || self.delays_stale
+            || self.plucks_pending > 0
+            || self.touch_active
+            || self.excitation != 0.0)
+            && self.designed == (self.f0.value(), self.beta.value())
+    }
+
+    /// [`BowedString::tick`] for a string [`BowedString::is_at_rest`]: the same sample, bit for
+    /// bit, without the checks of the controls, plucks and touch that cannot fire (a tenth of a
+    /// steady voice's work). Call it only while [`BowedString::is_at_rest`] holds.
+    #[inline(always)]
+    pub fn tick_at_rest(&mut self) -> Frame {
+        debug_assert!(
+            self.is_at_rest(),
+            "tick_at_rest on a string whose controls move"
+        );
+        self.tick_as::<true>()
+    }
+
+    /// Follows moving f0 and β: the delays every sample or so, a redesign when they have moved
+    /// far enough from the design (see [`DESIGN_INTERVAL_S`]).
+    #[inline(always)]
+    fn follow_controls(&mut self) {
         if self.beta.is_moving() || self.f0.is_moving() {
             self.delay_drift += self.loop_samples * self.beta.step().abs()
                 + self.loop_per_hz * self.f0.step().abs();
@@ -353,9 +382,29 @@ impl BowedString {
             self.delay_drift = 0.0;
             self.delays_stale = false;
         }
+    }
+
+    /// One sample; with `AT_REST` the string is known to be at rest in every control, and the
+    /// control, pluck and touch logic, which would do nothing, is left out.
+    #[inline(always)]
+    fn tick_as<const AT_REST: bool>(&mut self) -> Frame {
+        self.flush_countdown -= 1;
+        if self.flush_countdown == 0 {
+            self.flush_countdown = FLUSH_INTERVAL;
+            self.waveguide.flush_states();
+            self.thermal.flush_states();
+        }
+        let (force, v_bow) = if AT_REST {
+            (self.force.value(), self.velocity.value())
+        } else {
+            (self.force.advance(), self.velocity.advance())
+        };
+        if !AT_REST {
+            self.follow_controls();
+        }
 
         let mut incoming = self.waveguide.incoming();
-        if self.plucks_pending > 0 {
+        if !AT_REST && self.plucks_pending > 0 {
             self.inject_plucks(&mut incoming);
         }
         let v_h = incoming.v_history();
@@ -398,7 +447,7 @@ impl BowedString {
             incoming.w_in_finger + torsional,
             incoming.w_in_bridge + torsional,
         );
-        if self.touch_active {
+        if !AT_REST && self.touch_active {
             self.touch_tick();
         }
         let temperature_rise_k = if self.model == FrictionModel::Thermal {

@@ -133,10 +133,16 @@ impl Voice {
         render(self, out, frames);
     }
 
+    /// One host sample; with `AT_REST` the string is at rest in every control
+    /// ([`BowedString::tick_at_rest`]).
     #[inline(always)]
-    fn next_sample(&mut self) -> f32 {
+    fn next_sample<const AT_REST: bool>(&mut self) -> f32 {
         for _ in 0..self.factor {
-            self.last = self.string.tick();
+            self.last = if AT_REST {
+                self.string.tick_at_rest()
+            } else {
+                self.string.tick()
+            };
             self.meter.observe(self.last.contact);
             self.decimator.push(self.last.bridge_force_n);
         }
@@ -211,12 +217,39 @@ impl Voice {
 /// 256-bit vector where the baseline takes two 128-bit ones. Rust never fuses a multiply and an
 /// add by itself, so both builds do the same operations in the same order: the same bits
 /// (`tests/reference.rs` holds the renders to references recorded with the baseline).
+///
+/// A string at rest in every control at the start of a block stays so through it (only the
+/// setters between blocks move it), and then runs [`BowedString::tick_at_rest`]: the same
+/// samples without the control logic that would do nothing. A blow-up's reset ends that, and
+/// the block goes on the general way.
 #[multiversion::multiversion(targets("x86_64+avx2+fma"))]
 fn render(voice: &mut Voice, out: &mut [f32], frames: &mut [Frame]) {
-    for (i, y) in out.iter_mut().enumerate() {
-        *y = voice.next_sample();
+    let done = if voice.string.is_at_rest() {
+        render_from::<true>(voice, out, frames, 0)
+    } else {
+        0
+    };
+    render_from::<false>(voice, out, frames, done);
+}
+
+/// Renders `out[from..]`, and with `AT_REST` stops after a sample that reset the voice; returns
+/// where it stopped.
+#[inline(always)]
+fn render_from<const AT_REST: bool>(
+    voice: &mut Voice,
+    out: &mut [f32],
+    frames: &mut [Frame],
+    from: usize,
+) -> usize {
+    let faults = voice.faults;
+    for i in from..out.len() {
+        out[i] = voice.next_sample::<AT_REST>();
         if let Some(fr) = frames.get_mut(i) {
             *fr = voice.last;
         }
+        if AT_REST && voice.faults != faults {
+            return i + 1;
+        }
     }
+    out.len()
 }

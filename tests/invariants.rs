@@ -1086,3 +1086,95 @@ fn the_body_does_not_allocate() {
     });
     assert!(loudest > 0.0);
 }
+
+/// The frame's fields as bits, so that a comparison sees the sign of a zero.
+fn frame_bits(f: &Frame) -> ([u64; 9], rosin::ContactState) {
+    let v = [
+        f.bridge_force_n,
+        f.v_string_m_per_s,
+        f.v_out_bridge_m_per_s,
+        f.v_rel_m_per_s,
+        f.temperature_rise_k,
+        f.friction_coefficient,
+        f.friction_force_n,
+        f.v_bow_m_per_s,
+        f.bow_force_n,
+    ];
+    (v.map(f64::to_bits), f.contact)
+}
+
+/// A string at rest in every control takes `BowedString::tick_at_rest`, which the voice runs for
+/// such blocks: the same frames, bit for bit, as `BowedString::tick`, for both models, through
+/// held notes, control changes (force, f0, β, the bow lifted), an impulse, a pluck and a touched
+/// harmonic put on and lifted; and each of those takes the string out of rest until it is done.
+#[test]
+fn a_string_at_rest_ticks_the_same_bits_the_short_way() {
+    use rosin::{Pluck, Touch};
+    for model in [FrictionModel::Thermal, FrictionModel::Curve] {
+        let config = VoiceConfig {
+            model,
+            ..VoiceConfig::default()
+        };
+        let mut general = BowedString::new(&config, 48_000.0).unwrap();
+        let mut short = general.clone();
+        let mut c = Controls {
+            bow_force_n: 0.3,
+            bow_velocity_m_per_s: 0.05,
+            beta: 0.1,
+            f0_hz: 146.8,
+            bow_on: true,
+        };
+        let touch = Touch::matched(0.5, &config.string);
+        let (mut at_rest, mut total) = (0usize, 0usize);
+        for block in 0..700 {
+            let mut changed = true;
+            match block {
+                0 => {}
+                100 => c.bow_force_n = 0.5,
+                160 => c.f0_hz = 164.8,
+                220 => c.beta = 0.13,
+                280 => c.bow_on = false,
+                340 => c.bow_on = true,
+                _ => changed = false,
+            }
+            if changed {
+                general.set_controls(&c);
+                short.set_controls(&c);
+                if block > 0 {
+                    assert!(!short.is_at_rest(), "block {block}: a control moves");
+                }
+            }
+            for s in [&mut general, &mut short] {
+                match block {
+                    400 => s.excite(0.01),
+                    460 => s.pluck(&Pluck::default()),
+                    520 => s.set_touch(Some(touch)),
+                    600 => s.set_touch(None),
+                    _ => continue,
+                }
+                assert!(!s.is_at_rest(), "block {block}: an event is under way");
+            }
+            for i in 0..64 {
+                let g = general.tick();
+                let rest = short.is_at_rest();
+                let s = if rest {
+                    short.tick_at_rest()
+                } else {
+                    short.tick()
+                };
+                assert_eq!(
+                    frame_bits(&g),
+                    frame_bits(&s),
+                    "{model:?}, block {block}, sample {i} (at rest: {rest})"
+                );
+                at_rest += usize::from(rest);
+                total += 1;
+            }
+        }
+        // Most of the time nothing moves: the short way was taken, and left for every event.
+        assert!(
+            at_rest > total / 2 && at_rest < total,
+            "{model:?}: {at_rest} of {total} samples at rest"
+        );
+    }
+}
