@@ -38,9 +38,10 @@ pub const MIN_CONTACT_FORCE_N: f64 = 1e-6;
 /// While the bow force moves, the contact's area and radius follow it on every sample, but the
 /// disc kernel's node weights (eleven table lookups) are computed again only once a²/D, which is
 /// proportional to the force, has moved by this share since they were: they are then off by at
-/// most this times [`crate::kernel::MAX_DISC_LOG_SLOPE`], 3e-5, below the 1e-4 accuracy of the
-/// disc factor's own table.
-pub const DISC_WEIGHT_TOLERANCE: f64 = 1e-4;
+/// most this times [`crate::kernel::MAX_DISC_LOG_SLOPE`], 9e-5, within the 1e-4 accuracy of the
+/// disc factor's own table. (At 1e-4, a third of that, a voice bowed with a moving force computed
+/// them on about every other sample, a tenth of its work; at 3e-4 on about every seventh.)
+pub const DISC_WEIGHT_TOLERANCE: f64 = 3e-4;
 
 /// Coefficients of the thermal contact for one time step (pure function of config and rate).
 #[derive(Debug, Clone, PartialEq)]

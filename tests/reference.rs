@@ -28,7 +28,9 @@ const BLOCKS: usize = 300;
 /// to check that threshold at every redesign check, not only at its retunes, and to retune at
 /// a threshold of its own (`rosin::string::redesign_beta_threshold`): the thermal renders moved
 /// by 4.7e-3 (draft) and 2.5e-3 (normal) of the peak, the friction curve's by 0.43 (its motion
-/// under this script is that sensitive: see the DC loss below). The tolerance is far below what
+/// under this script is that sensitive: see the DC loss below). Raising that disc-weight
+/// tolerance from 1e-4 to 3e-4 (2026-12-24, later) moved the thermal renders by 2.5e-6 (draft)
+/// and 4.5e-6 (normal) of the peak against these references. The tolerance is far below what
 /// a change of the physics makes: 0.1 % on the DC loss (`rosin::reflection::DC_LOSS_FRACTION`)
 /// moves the thermal renders by 7–8e-5 of the peak and the friction curve's by 0.36.
 const TOLERANCE: f64 = 1e-5;
