@@ -333,8 +333,8 @@ impl BowedString {
     }
 
     /// [`BowedString::tick`] for a string [`BowedString::is_at_rest`]: the same sample, bit for
-    /// bit, without the checks of the controls, plucks and touch that cannot fire (a tenth of a
-    /// steady voice's work). Call it only while [`BowedString::is_at_rest`] holds.
+    /// bit, without the checks of the controls, plucks and touch that cannot fire (some 6 % of a
+    /// steady voice's instructions). Call it only while [`BowedString::is_at_rest`] holds.
     #[inline(always)]
     pub fn tick_at_rest(&mut self) -> Frame {
         debug_assert!(
