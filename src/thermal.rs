@@ -39,8 +39,8 @@ pub const MIN_CONTACT_FORCE_N: f64 = 1e-6;
 /// disc kernel's node weights (eleven table lookups) are computed again only once a²/D, which is
 /// proportional to the force, has moved by this share since they were: they are then off by at
 /// most this times [`crate::kernel::MAX_DISC_LOG_SLOPE`], 9e-5, within the 1e-4 accuracy of the
-/// disc factor's own table. (At 1e-4, a third of that, a voice bowed with a moving force computed
-/// them on about every other sample, a tenth of its work; at 3e-4 on about every seventh.)
+/// disc factor's own table. (At 1e-4 a voice bowed with a moving force computed them on about
+/// every other sample, some 13 % of its instructions; at 3e-4 on about every seventh.)
 pub const DISC_WEIGHT_TOLERANCE: f64 = 3e-4;
 
 /// Coefficients of the thermal contact for one time step (pure function of config and rate).
@@ -170,6 +170,15 @@ impl<const N: usize> ThermalContact<N> {
         let (d, g) = k.stationary();
         let decay = d.map(|x| [x; N]);
         let gain = g.map(|x| [x; N]);
+        // A one-dimensional string side does not depend on the force: its history weights and
+        // gain are the stationary kernel's, set once. A disc's follow the force (`set_force`).
+        let (string_history, string_gain) = match coeffs.string_conduction {
+            StringConduction::OneDimensional => (
+                history_weights_lanes(k.weights(), &decay),
+                ModeBank::gain_lanes(k, &gain),
+            ),
+            StringConduction::Disc => ([[0.0; N]; MODES], [0.0; N]),
+        };
         let mut c = Self {
             theta_k: [0.0; N],
             string_side: ModeBank::default(),
@@ -184,9 +193,9 @@ impl<const N: usize> ThermalContact<N> {
             inv_area: [0.0; N],
             inv_radius: [0.0; N],
             radius: [0.0; N],
-            string_history: [[0.0; N]; MODES],
+            string_history,
             weights_a2_over_d: [0.0; N],
-            string_gain: [0.0; N],
+            string_gain,
             string_steady: [0.0; N],
         };
         for lane in 0..N {
@@ -216,8 +225,8 @@ impl<const N: usize> ThermalContact<N> {
         mu
     }
 
-    /// Lane `lane`'s geometry for bow force `force_n` (N): area, radius and the string side's
-    /// disc weights, each computed again only when the force has moved.
+    /// Lane `lane`'s geometry for bow force `force_n` (N): area, radius and, with a disc on the
+    /// string side, its weights, each computed again only when the force has moved.
     #[inline(always)]
     fn set_force(&mut self, coeffs: &ThermalCoefficients, lane: usize, force_n: f64) {
         if force_n != self.force_cache_n[lane] {
@@ -227,34 +236,23 @@ impl<const N: usize> ThermalContact<N> {
             let radius = coeffs.radius_at_1n * f.sqrt();
             self.radius[lane] = radius;
             self.inv_radius[lane] = 1.0 / radius;
-            // String side per unit effusivity: node weights and instantaneous gain; and the
-            // steady spreading conductance (W/(m²·K)) of a disc of this radius.
-            let k = &coeffs.kernel;
-            let (d0, g0) = k.stationary();
-            match coeffs.string_conduction {
-                StringConduction::Disc => {
-                    let a2_over_d = radius * radius / coeffs.d_string;
-                    let moved = a2_over_d / self.weights_a2_over_d[lane] - 1.0;
-                    if !(moved.abs() <= DISC_WEIGHT_TOLERANCE) {
-                        let mut weights = [0.0; MODES];
-                        self.string_gain[lane] = k.disc_weights(a2_over_d, &mut weights);
-                        let history = history_weights(&weights, d0);
-                        for j in 0..MODES {
-                            self.string_history[j][lane] = history[j];
-                        }
-                        self.weights_a2_over_d[lane] = a2_over_d;
-                    }
-                    self.string_steady[lane] =
-                        DISC_STEADY_FACTOR * coeffs.k_string * self.inv_radius[lane];
-                }
-                StringConduction::OneDimensional => {
-                    let history = history_weights(k.weights(), d0);
+            // A disc on the string side, per unit effusivity: node weights and instantaneous
+            // gain; and the steady spreading conductance (W/(m²·K)) of a disc of this radius.
+            if coeffs.string_conduction == StringConduction::Disc {
+                let k = &coeffs.kernel;
+                let a2_over_d = radius * radius / coeffs.d_string;
+                let moved = a2_over_d / self.weights_a2_over_d[lane] - 1.0;
+                if !(moved.abs() <= DISC_WEIGHT_TOLERANCE) {
+                    let mut weights = [0.0; MODES];
+                    self.string_gain[lane] = k.disc_weights(a2_over_d, &mut weights);
+                    let history = history_weights(&weights, k.stationary().0);
                     for j in 0..MODES {
                         self.string_history[j][lane] = history[j];
                     }
-                    self.string_gain[lane] = ModeBank::gain(k, g0);
-                    self.string_steady[lane] = 0.0;
+                    self.weights_a2_over_d[lane] = a2_over_d;
                 }
+                self.string_steady[lane] =
+                    DISC_STEADY_FACTOR * coeffs.k_string * self.inv_radius[lane];
             }
         }
     }
